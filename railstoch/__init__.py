@@ -1,0 +1,95 @@
+"""railstoch: random dynamic loads in railway traction drives from vertical track unevenness.
+
+The track spectrum is realised as a shaping filter driven by white noise ``w``; it
+excites the vertical model of the wheelset on the track, whose wheel–rail force
+fluctuation ``T`` excites, through the adhesion law, the torsional drive model, whose
+shaft-torque fluctuation ``M`` gives the dynamic factor. Every block is a labelled
+:class:`control.StateSpace`; variances come from the Lyapunov equation.
+"""
+
+from ._errors import (
+    ParameterError,
+    RailstochError,
+    ScenarioError,
+    SignalError,
+    SpectrumError,
+    StabilityError,
+)
+from .analysis import RESULT_UNITS, SpeedResult, analyze
+from .covariance import CovarianceResult, check_stability, covariance, upcrossing_rate
+from .drive import drive_mechanics, drive_model
+from .frequency import (
+    output_psd,
+    output_variance_by_quadrature,
+    paper_psd,
+    quadrature_breakpoints,
+    variance_by_quadrature,
+)
+from .loads import dynamic_factor, exceedance_probability
+from .mechanics import MechanicalModel, OutputEquation, frequency_response, to_statespace
+from .parameters import (
+    Adhesion,
+    Drive,
+    Track,
+    Vehicle,
+    adhesion_coefficient_from_tractive_effort,
+    mean_shaft_torque,
+    operating_angular_velocity,
+    operating_creep,
+)
+from .scenario import Scenario, default_scenario, load_scenario, parse_scenario
+from .spectra import RationalSpectrum, fra_spectrum, german_spectrum, get_spectrum, spectrum_names
+from .system import connect_blocks, track_vehicle_system
+from .vertical import vertical_mechanics, vertical_model
+
+__version__ = "0.1.0"
+
+__all__ = [
+    "Adhesion",
+    "CovarianceResult",
+    "Drive",
+    "MechanicalModel",
+    "OutputEquation",
+    "ParameterError",
+    "RESULT_UNITS",
+    "RailstochError",
+    "RationalSpectrum",
+    "Scenario",
+    "ScenarioError",
+    "SignalError",
+    "SpectrumError",
+    "SpeedResult",
+    "StabilityError",
+    "Track",
+    "Vehicle",
+    "adhesion_coefficient_from_tractive_effort",
+    "analyze",
+    "check_stability",
+    "connect_blocks",
+    "covariance",
+    "default_scenario",
+    "drive_mechanics",
+    "drive_model",
+    "dynamic_factor",
+    "exceedance_probability",
+    "fra_spectrum",
+    "frequency_response",
+    "german_spectrum",
+    "get_spectrum",
+    "load_scenario",
+    "mean_shaft_torque",
+    "operating_angular_velocity",
+    "operating_creep",
+    "output_psd",
+    "output_variance_by_quadrature",
+    "paper_psd",
+    "parse_scenario",
+    "quadrature_breakpoints",
+    "spectrum_names",
+    "to_statespace",
+    "track_vehicle_system",
+    "upcrossing_rate",
+    "variance_by_quadrature",
+    "vertical_mechanics",
+    "vertical_model",
+]

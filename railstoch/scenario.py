@@ -1,0 +1,236 @@
+"""Scenario files: TOML in SI units, strictly checked.
+
+Every key is required unless the reference (``docs/scenario.md``) marks it optional;
+unknown sections and keys are errors, so that a misspelt parameter cannot be replaced
+silently by a default. Errors are :class:`~railstoch.ScenarioError` or
+:class:`~railstoch.ParameterError` with a one-line message naming the section, the
+key and its unit.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import importlib.resources
+import tomllib
+from pathlib import Path
+
+from ._errors import ParameterError, ScenarioError, SpectrumError
+from ._validate import positive
+from .parameters import (
+    Adhesion,
+    Drive,
+    Track,
+    Vehicle,
+    adhesion_coefficient_from_tractive_effort,
+    mean_shaft_torque,
+)
+from .spectra import RationalSpectrum, get_spectrum
+
+__all__ = ["Scenario", "load_scenario", "parse_scenario", "default_scenario", "DEFAULT_SCENARIO_TOML"]
+
+#: Units of every scenario key, by section; "?" marks an optional key.
+SCHEMA = {
+    "vehicle": {
+        "sprung_mass": "kg",
+        "wheelset_mass": "kg",
+        "suspension_stiffness": "N/m",
+        "suspension_damping": "N s/m",
+        "wheel_radius": "m",
+    },
+    "track": {"mass": "kg", "stiffness": "N/m", "damping": "N s/m", "contact_stiffness?": "N/m"},
+    "irregularity": {
+        "spectrum": "name",
+        "longest_wavelength?": "m",
+        "numerator?": "m²/(rad/m)·(rad/m)^2k",
+        "denominator?": "(rad/m)^2k",
+    },
+    "drive": {
+        "motor_inertia": "kg m²",
+        "wheelset_inertia": "kg m²",
+        "shaft_stiffness": "N m/rad",
+        "shaft_damping": "N m s/rad",
+        "motor_torque_slope": "N m s/rad",
+    },
+    "adhesion": {
+        "creep_slope": "s/m",
+        "adhesion_coefficient?": "-",
+        "tractive_effort?": "N",
+        "static_wheel_load?": "N",
+    },
+    "analysis": {"speeds": "m/s"},
+}
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class Scenario:
+    """A complete analysis case: vehicle, track, irregularity, drive, adhesion and speeds.
+
+    Attributes
+    ----------
+    vehicle : Vehicle
+    track : Track
+    irregularity : RationalSpectrum
+    drive : Drive
+    adhesion : Adhesion
+    speeds : tuple of float
+        Running speeds [m/s].
+    source : str
+        Where the scenario came from (a file path or ``<default>``).
+    """
+
+    vehicle: Vehicle
+    track: Track
+    irregularity: RationalSpectrum
+    drive: Drive
+    adhesion: Adhesion
+    speeds: tuple[float, ...]
+    source: str = "<default>"
+
+    @property
+    def mean_shaft_torque(self):
+        """:math:`M_0 = r\\mu_0 T_0` [N m]."""
+        return mean_shaft_torque(self.adhesion, self.vehicle.wheel_radius)
+
+    def replace(self, **changes):
+        """A copy with some fields replaced (``dataclasses.replace``)."""
+        return dataclasses.replace(self, **changes)
+
+
+def _section(data, name, where):
+    if name not in data:
+        raise ScenarioError(f"{where}: missing section [{name}]")
+    section = data[name]
+    if not isinstance(section, dict):
+        raise ScenarioError(f"{where}: [{name}] must be a table")
+    allowed = {key.rstrip("?"): unit for key, unit in SCHEMA[name].items()}
+    required = [key for key in SCHEMA[name] if not key.endswith("?")]
+    for key in section:
+        if key not in allowed:
+            raise ScenarioError(
+                f"{where}: unknown key [{name}] {key!r}; valid keys: {', '.join(allowed)}"
+            )
+    for key in required:
+        if key not in section:
+            raise ScenarioError(f"{where}: missing key [{name}] {key} [{allowed[key]}]")
+    return section
+
+
+def _build(cls, section_name, where, **kwargs):
+    try:
+        return cls(**kwargs)
+    except (ParameterError, SpectrumError) as exc:
+        raise ScenarioError(f"{where}: [{section_name}] {exc}") from None
+
+
+def _speeds(values, where):
+    if not isinstance(values, list) or not values:
+        raise ScenarioError(f"{where}: [analysis] `speeds` must be a non-empty list [m/s], got {values!r}")
+    try:
+        return tuple(positive("speeds", v, "m/s") for v in values)
+    except ParameterError as exc:
+        raise ScenarioError(f"{where}: [analysis] {exc}") from None
+
+
+def _irregularity(section, where):
+    name = section["spectrum"]
+    if not isinstance(name, str):
+        raise ScenarioError(f"{where}: [irregularity] `spectrum` must be a name, got {name!r}")
+    try:
+        if name == "custom":
+            for key in ("numerator", "denominator"):
+                if key not in section:
+                    raise ScenarioError(
+                        f"{where}: [irregularity] spectrum 'custom' needs `{key}`, coefficients in "
+                        "ascending powers of Ω² [rad/m]"
+                    )
+            if "longest_wavelength" in section:
+                raise SpectrumError("a custom spectrum takes no `longest_wavelength` [m]")
+            return RationalSpectrum(tuple(section["numerator"]), tuple(section["denominator"]), name="custom")
+        for key in ("numerator", "denominator"):
+            if key in section:
+                raise SpectrumError(f"`{key}` is only for spectrum = 'custom', not {name!r}")
+        return get_spectrum(name, longest_wavelength=section.get("longest_wavelength"))
+    except (SpectrumError, ParameterError) as exc:
+        raise ScenarioError(f"{where}: [irregularity] {exc}") from None
+    except TypeError:
+        raise ScenarioError(f"{where}: [irregularity] coefficients must be lists of numbers") from None
+
+
+def parse_scenario(data, *, source="<dict>"):
+    """Build a :class:`Scenario` from the parsed TOML ``data`` (a dict).
+
+    Raises
+    ------
+    ScenarioError
+        Naming the section, key and unit of the first problem found.
+    """
+    where = f"scenario {source}"
+    if not isinstance(data, dict):
+        raise ScenarioError(f"{where}: must be a table of sections")
+    for name in data:
+        if name not in SCHEMA:
+            raise ScenarioError(f"{where}: unknown section [{name}]; valid sections: {', '.join(SCHEMA)}")
+    sections = {name: _section(data, name, where) for name in SCHEMA}
+    vehicle = _build(Vehicle, "vehicle", where, **sections["vehicle"])
+    track = _build(Track, "track", where, **sections["track"])
+    irregularity = _irregularity(sections["irregularity"], where)
+    drive = _build(Drive, "drive", where, **sections["drive"])
+
+    adhesion = dict(sections["adhesion"])
+    given = [key for key in ("adhesion_coefficient", "tractive_effort") if key in adhesion]
+    if len(given) != 1:
+        raise ScenarioError(
+            f"{where}: [adhesion] give exactly one of `adhesion_coefficient` [-] and "
+            f"`tractive_effort` [N], got {len(given)}"
+        )
+    t0 = adhesion.pop("static_wheel_load", vehicle.static_wheel_load)
+    if "tractive_effort" in adhesion:
+        try:
+            mu0 = adhesion_coefficient_from_tractive_effort(adhesion.pop("tractive_effort"), t0)
+        except ParameterError as exc:
+            raise ScenarioError(f"{where}: [adhesion] {exc}") from None
+    else:
+        mu0 = adhesion.pop("adhesion_coefficient")
+    adhesion = _build(Adhesion, "adhesion", where, adhesion_coefficient=mu0, static_wheel_load=t0, **adhesion)
+    speeds = _speeds(sections["analysis"]["speeds"], where)
+    return Scenario(vehicle, track, irregularity, drive, adhesion, speeds, source=source)
+
+
+def load_scenario(path):
+    """Read and check a scenario TOML file.
+
+    Raises
+    ------
+    ScenarioError
+        If the file cannot be read, is not valid TOML, or any value is invalid.
+    """
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except OSError as exc:
+        raise ScenarioError(f"scenario {path}: cannot read the file ({exc.strerror or exc})") from None
+    except UnicodeDecodeError:
+        raise ScenarioError(f"scenario {path}: not a UTF-8 text file") from None
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ScenarioError(f"scenario {path}: invalid TOML ({exc})") from None
+    return parse_scenario(data, source=str(path))
+
+
+#: Text of the embedded default scenario.
+DEFAULT_SCENARIO_TOML = importlib.resources.files("railstoch").joinpath("data/default.toml").read_text("utf-8")
+
+
+def default_scenario():
+    """The embedded default scenario (a powered wheelset of an electric locomotive).
+
+    Examples
+    --------
+    >>> sc = default_scenario()
+    >>> sc.irregularity.name, sc.speeds
+    ('german-high', (10.0, 20.0, 30.0, 40.0))
+    >>> round(sc.mean_shaft_torque, 3)
+    20692.969
+    """
+    return parse_scenario(tomllib.loads(DEFAULT_SCENARIO_TOML), source="<default>")

@@ -1,0 +1,128 @@
+r"""Interconnection of the track filter, the vertical model and the drive by signal names.
+
+The signal contract (see ``docs/concepts.md``):
+
+==========  ==================================  =======================  ==========
+signal      meaning                             produced by              unit
+==========  ==================================  =======================  ==========
+``w``       unit-intensity white noise          external input           [√s]·…
+``u``       rail unevenness under the wheel     track filter             [m]
+``du``      its time derivative                 track filter             [m/s]
+``ddu``     its second derivative               track filter             [m/s²]
+``T``       wheel–rail force fluctuation T̃      vertical model           [N]
+``M``       elastic shaft-torque fluctuation M̃  drive model              [N m]
+==========  ==================================  =======================  ==========
+
+Any :class:`control.StateSpace` whose inputs are among the signals produced by the
+other blocks can replace the vertical or the drive model: a three-inertia drive with
+a gear stage needs only the input ``T`` and an output ``M``.
+"""
+
+from __future__ import annotations
+
+import control as ct
+
+from ._errors import SignalError
+
+__all__ = ["connect_blocks", "track_vehicle_system"]
+
+
+def connect_blocks(blocks, *, outputs=None, name="track_vehicle"):
+    """Interconnect state-space blocks whose signals share names.
+
+    Parameters
+    ----------
+    blocks : sequence of control.StateSpace
+        The blocks; every input except ``w`` must be an output of exactly one block.
+    outputs : sequence of str, optional
+        External outputs; by default every output of every block.
+    name : str
+        Name of the interconnected system.
+
+    Returns
+    -------
+    control.StateSpace
+        One system with input ``w`` and the named outputs; its states are the
+        blocks' states prefixed with the block names.
+
+    Raises
+    ------
+    SignalError
+        If two blocks produce the same signal, an input is produced by no block,
+        or a requested output does not exist.
+    """
+    blocks = list(blocks)
+    producers = {}
+    for block in blocks:
+        if not isinstance(block, ct.StateSpace):
+            raise SignalError(f"block {getattr(block, 'name', block)!r} must be a control.StateSpace")
+        if not block.isctime():
+            raise SignalError(f"block {block.name!r} must be continuous-time")
+        for label in block.output_labels:
+            if label in producers:
+                raise SignalError(
+                    f"signal {label!r} is produced by both {producers[label]!r} and {block.name!r}"
+                )
+            producers[label] = block.name
+    names = [b.name for b in blocks]
+    if len(set(names)) != len(names):
+        raise SignalError(f"block names must be unique (they prefix the states), got {names}")
+    for block in blocks:
+        for label in block.input_labels:
+            if label != "w" and label not in producers:
+                hint = ""
+                if label == "ddu":
+                    hint = (" (the rail acceleration is not a finite signal for a spectrum falling only as"
+                            " Ω⁻²; use a Hertz contact, `contact_stiffness` [N/m])")
+                raise SignalError(
+                    f"input {label!r} of block {block.name!r} is produced by no block{hint}; "
+                    f"available signals: w, {', '.join(producers)}"
+                )
+    external = list(producers) if outputs is None else list(outputs)
+    for label in external:
+        if label not in producers:
+            raise SignalError(f"no block produces the requested output {label!r}; available: {', '.join(producers)}")
+    consumed = {label for b in blocks for label in b.input_labels}
+    unused = [label for label in producers if label not in consumed and label not in external]
+    return ct.interconnect(
+        blocks,
+        inplist=["w"],
+        outlist=external,
+        inputs=["w"],
+        outputs=external,
+        ignore_outputs=unused or None,
+        name=name,
+    )
+
+
+def track_vehicle_system(scenario, speed, *, vertical=None, drive=None, outputs=None):
+    """The complete model w → track filter → vertical → drive of a scenario at one speed.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        Vehicle, track, irregularity, drive and adhesion data.
+    speed : float
+        Running speed :math:`v` [m/s].
+    vertical, drive : control.StateSpace, optional
+        Replacement blocks honouring the signal contract; by default the models of
+        :mod:`railstoch.vertical` and :mod:`railstoch.drive` built from ``scenario``.
+    outputs : sequence of str, optional
+        External outputs; all signals by default.
+
+    Examples
+    --------
+    >>> from railstoch import default_scenario
+    >>> sys = track_vehicle_system(default_scenario(), 20.0)
+    >>> sys.input_labels, sys.nstates
+    (['w'], 9)
+    """
+    from .drive import drive_model
+    from .vertical import vertical_model
+
+    track = scenario.irregularity.shaping_filter(speed, name="track")
+    if vertical is None:
+        vertical = vertical_model(scenario.vehicle, scenario.track)
+    if drive is None:
+        drive = drive_model(scenario.drive, scenario.adhesion, scenario.vehicle.wheel_radius)
+    return connect_blocks([track, vertical, drive], outputs=outputs)
