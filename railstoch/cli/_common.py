@@ -1,0 +1,63 @@
+"""Argument helpers shared by the commands."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .._errors import ParameterError
+from .._validate import positive
+from ..scenario import default_scenario, load_scenario
+
+
+def add_scenario_argument(parser):
+    parser.add_argument(
+        "scenario", nargs="?", default=None, metavar="SCENARIO",
+        help="scenario TOML file (SI units); the embedded default scenario if omitted",
+    )
+
+
+def scenario_from(args):
+    return default_scenario() if args.scenario is None else load_scenario(args.scenario)
+
+
+def parse_values(text, name, unit):
+    """Parse ``a,b,c`` or ``start:stop:step`` (stop included) into a tuple of floats.
+
+    Examples
+    --------
+    >>> parse_values("10:40:10", "speeds", "m/s")
+    (10.0, 20.0, 30.0, 40.0)
+    >>> parse_values("5,7.5", "speeds", "m/s")
+    (5.0, 7.5)
+    """
+    text = text.strip()
+    try:
+        if ":" in text:
+            parts = text.split(":")
+            if len(parts) != 3:
+                raise ValueError
+            start, stop, step = (float(p) for p in parts)
+        else:
+            values = tuple(float(p) for p in text.split(","))
+            if not all(math.isfinite(v) for v in values):
+                raise ValueError
+            return values
+    except ValueError:
+        raise ParameterError(
+            f"`{name}` must be 'a,b,c' or 'start:stop:step' [{unit}], got {text!r}"
+        ) from None
+    if not all(math.isfinite(v) for v in (start, stop, step)) or step <= 0 or stop < start:
+        raise ParameterError(
+            f"`{name}` range needs finite start <= stop and step > 0 [{unit}], got {text!r}"
+        )
+    count = int(math.floor((stop - start) / step * (1 + 1e-12) + 1e-9)) + 1
+    if count > 10_000_000:
+        raise ParameterError(f"`{name}` range has {count} values [{unit}]; at most 10 000 000")
+    return tuple(float(v) for v in start + step * np.arange(count))
+
+
+def parse_speeds(text):
+    """Speeds [m/s] from a ``--speeds`` argument, each > 0."""
+    return tuple(positive("speeds", v, "m/s") for v in parse_values(text, "speeds", "m/s"))

@@ -1,0 +1,67 @@
+"""``railstoch analyze``: σ of the shaft torque, mean torque and dynamic factor per speed."""
+
+from __future__ import annotations
+
+import json
+import math
+import sys
+
+from ..analysis import analyze
+from ._common import add_scenario_argument, parse_speeds, scenario_from
+
+#: Columns of the readable table: field, heading, unit, format.
+TABLE = (
+    ("speed", "speed", "m/s", "{:9.2f}"),
+    ("sigma_shaft_torque", "σ_M", "N m", "{:11.5g}"),
+    ("mean_shaft_torque", "M0", "N m", "{:11.5g}"),
+    ("dynamic_factor", "d", "-", "{:9.5f}"),
+    ("sigma_wheel_force", "σ_T", "N", "{:11.5g}"),
+    ("sigma_tractive_force", "σ_Fk", "N", "{:11.5g}"),
+    ("upcrossing_rate", "ν⁺(M0+3σ)", "1/s", "{:11.4g}"),
+)
+
+
+def register(sub):
+    parser = sub.add_parser("analyze", help="Lyapunov analysis of a scenario at each speed")
+    add_scenario_argument(parser)
+    parser.add_argument(
+        "--speeds", metavar="SPEEDS",
+        help="speeds [m/s]: a comma list '10,20,30' or a range 'start:stop:step' (stop included)",
+    )
+    parser.add_argument("--json", action="store_true", help="print one JSON object instead of the table")
+    parser.set_defaults(run=run)
+
+
+def format_table(scenario, results):
+    """The results as a readable text table with units."""
+    lines = [
+        f"railstoch analysis of {scenario.source}: spectrum {scenario.irregularity.name}, "
+        f"{'rigid' if scenario.track.contact_stiffness is None else 'Hertz'} contact, "
+        f"M0 = {scenario.mean_shaft_torque:.6g} [N m]",
+    ]
+    widths = [len(fmt.format(0.0)) for *_, fmt in TABLE]
+    lines.append(" ".join(f"{h:>{w}}" for (_, h, _, _), w in zip(TABLE, widths)))
+    lines.append(" ".join(f"{'[' + u + ']':>{w}}" for (_, _, u, _), w in zip(TABLE, widths)))
+    for r in results:
+        row = r.as_dict()
+        cells = []
+        for (key, _, _, fmt), w in zip(TABLE, widths):
+            value = row[key]
+            cells.append(f"{'inf':>{w}}" if value is None else fmt.format(value))
+        lines.append(" ".join(cells))
+    if any(not math.isfinite(r.sigma_wheel_force) for r in results):
+        lines.append("σ_T, σ_Fk = inf: with rigid contact the wheel force has a white-noise component "
+                     "(set track.contact_stiffness for a Hertz contact)")
+    return "\n".join(lines)
+
+
+def run(args):
+    scenario = scenario_from(args)
+    speeds = parse_speeds(args.speeds) if args.speeds else scenario.speeds
+    results = analyze(scenario, speeds)
+    if args.json:
+        json.dump({"results": [r.as_dict() for r in results]}, sys.stdout, allow_nan=False)
+        sys.stdout.write("\n")
+    else:
+        print(format_table(scenario, results))
+    return 0
