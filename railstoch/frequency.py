@@ -23,9 +23,11 @@ paper's eq. (29), :math:`\sigma^2 = 2\int_0^\infty g\,d\omega`, holds for its tw
 from __future__ import annotations
 
 import math
+import warnings
 
 import numpy as np
 import scipy.integrate
+import scipy.linalg
 
 from ._errors import SignalError, SpectrumError
 from .covariance import check_stability
@@ -62,8 +64,11 @@ def _state_space_response(system, output, omega):
         raise SignalError(f"{system.name} has no output {output!r}; outputs are {', '.join(labels)}")
     i = labels.index(output)
     a = np.asarray(system.A, float)
-    b = np.asarray(system.B, float)
-    c = np.asarray(system.C, float)[i]
+    # A diagonal similarity (balancing) leaves G unchanged and evens out the state scales.
+    _, (scale, _) = scipy.linalg.matrix_balance(a, permute=False, separate=True)
+    a = a * scale[None, :] / scale[:, None]
+    b = np.asarray(system.B, float) / scale[:, None]
+    c = np.asarray(system.C, float)[i] * scale
     d = np.asarray(system.D, float)[i]
     n = a.shape[0]
     omega = np.atleast_1d(omega)
@@ -149,8 +154,15 @@ def quadrature_breakpoints(poles):
     return points[points > 0]
 
 
-def variance_by_quadrature(psd, breakpoints=(), *, rtol=1e-11):
+def variance_by_quadrature(psd, breakpoints=(), *, rtol=1e-10):
     r"""Integrate a one-sided PSD per [rad/s] over :math:`[0, \infty)`.
+
+    The axis is split at ``breakpoints``; each piece is integrated adaptively
+    (QUADPACK), the last one, to infinity, after the usual transformation. A coarse
+    first pass estimates the total so that pieces that contribute little are not
+    driven to a relative accuracy below their rounding error: the absolute
+    tolerance of each piece is ``rtol`` times that estimate, divided by the number of
+    pieces.
 
     Parameters
     ----------
@@ -159,7 +171,7 @@ def variance_by_quadrature(psd, breakpoints=(), *, rtol=1e-11):
     breakpoints : sequence of float
         Frequencies [rad/s] at which to split the axis (resonances).
     rtol : float
-        Relative tolerance requested from each adaptive sub-integral.
+        Relative accuracy requested of the total.
 
     Returns
     -------
@@ -172,14 +184,25 @@ def variance_by_quadrature(psd, breakpoints=(), *, rtol=1e-11):
     1.0
     """
     edges = np.unique(np.asarray([b for b in breakpoints if b > 0], dtype=float))
-    edges = np.concatenate([[0.0], edges])
-    total = 0.0
+    pieces = list(zip(np.concatenate([[0.0], edges]), np.concatenate([edges, [np.inf]])))
     scalar = lambda x: float(np.asarray(psd(np.array([x]))).ravel()[0])  # noqa: E731
-    for lo, hi in zip(edges[:-1], edges[1:]):
-        value, _ = scipy.integrate.quad(scalar, lo, hi, epsabs=0.0, epsrel=rtol, limit=400)
-        total += value
-    value, _ = scipy.integrate.quad(scalar, edges[-1], np.inf, epsabs=0.0, epsrel=rtol, limit=400)
-    return total + value
+
+    def integrate(epsabs, epsrel):
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", scipy.integrate.IntegrationWarning)
+            results = [scipy.integrate.quad(scalar, lo, hi, epsabs=epsabs, epsrel=epsrel, limit=400)
+                       for lo, hi in pieces]
+        return sum(r[0] for r in results), sum(r[1] for r in results)
+
+    estimate, _ = integrate(0.0, 1e-6)
+    total, error = integrate(rtol * abs(estimate) / len(pieces), rtol)
+    if not error <= 10 * rtol * abs(total):
+        warnings.warn(
+            f"quadrature reached a relative accuracy of {error / abs(total):.1e} only, asked {rtol:.0e}",
+            RuntimeWarning,
+            stacklevel=2,
+        )
+    return total
 
 
 def output_variance_by_quadrature(system, output, *, noise_intensity=1.0):

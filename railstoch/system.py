@@ -121,8 +121,51 @@ def track_vehicle_system(scenario, speed, *, vertical=None, drive=None, outputs=
     from .vertical import vertical_model
 
     track = scenario.irregularity.shaping_filter(speed, name="track")
-    if vertical is None:
+    built_in_vertical = vertical is None
+    if built_in_vertical:
         vertical = vertical_model(scenario.vehicle, scenario.track)
     if drive is None:
         drive = drive_model(scenario.drive, scenario.adhesion, scenario.vehicle.wheel_radius)
-    return connect_blocks([track, vertical, drive], outputs=outputs)
+    system = connect_blocks([track, vertical, drive], outputs=outputs)
+    if built_in_vertical:
+        system = _relative_to_profile(system, track, ("vertical_z", "vertical_z_k"))
+    return system
+
+
+def _relative_to_profile(system, track, states):
+    r"""Measure the displacements that follow the profile relative to it.
+
+    At long wavelengths the sprung mass and the wheelset ride on the profile,
+    :math:`z \approx z_k \approx u`, while the forces depend on the small
+    differences (suspension deflection, contact compression). In absolute
+    coordinates the covariance of such a difference is the difference of nearly
+    equal covariances, and up to half the digits are lost at low speed with Hertz
+    contact. The similarity transform :math:`\tilde x_i = x_i - u` (``u`` a strictly
+    proper output of the track filter) changes neither the transfer functions nor
+    the outputs, and makes every output an exact combination of small states; the
+    states are renamed ``vertical_z-u`` and ``vertical_z_k-u``.
+    """
+    import numpy as np
+
+    u_row = np.zeros(system.nstates)
+    track_states = [f"{track.name}_{label}" for label in track.state_labels]
+    columns = [system.state_labels.index(label) for label in track_states]
+    u_row[columns] = np.asarray(track.C)[track.output_labels.index("u")]
+    transform = np.eye(system.nstates)
+    inverse = np.eye(system.nstates)  # exact: u depends on track states only, which stay
+    labels = list(system.state_labels)
+    for name in states:
+        i = labels.index(name)
+        transform[i] -= u_row
+        inverse[i] += u_row
+        labels[i] = f"{name}-u"
+    return ct.ss(
+        transform @ system.A @ inverse,
+        transform @ system.B,
+        system.C @ inverse,
+        system.D,
+        inputs=system.input_labels,
+        outputs=system.output_labels,
+        states=labels,
+        name=system.name,
+    )
