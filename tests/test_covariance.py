@@ -1,0 +1,114 @@
+"""Lyapunov covariance engine: analytic limits, residual, covar semantics, stability errors."""
+
+import math
+
+import control as ct
+import numpy as np
+import pytest
+
+import railstoch as rs
+
+
+def oscillator(m, c, k):
+    return rs.to_statespace(rs.MechanicalModel(
+        name="osc", coordinates=("x",), velocities=("v",), inputs=("F",),
+        mass=[[m]], damping=[[c]], stiffness=[[k]], input_matrix=[[1.0]],
+        outputs=(rs.OutputEquation("x", "m", displacement=(1.0,)),
+                 rs.OutputEquation("v", "m/s", velocity=(1.0,)),
+                 rs.OutputEquation("a", "m/s²", acceleration=(1.0,))),
+    ))
+
+
+@pytest.mark.parametrize("m, c, k, intensity", [(1.0, 0.1, 4.0, 1.0), (250.0, 3e3, 2e6, 7.5e4)])
+def test_single_degree_of_freedom_oscillator_under_white_noise(m, c, k, intensity):
+    # m ẍ + c ẋ + k x = F, E[F(t)F(s)] = W δ(t−s), two-sided S0 = W/(2π) per rad/s:
+    # σ_x² = ∫ S0/|k − mω² + icω|² dω = π S0/(k c) = W/(2 k c),  σ_v² = π S0/(m c) = W/(2 m c),
+    # and the acceleration contains F/m: white, infinite variance.
+    cov = rs.covariance(oscillator(m, c, k), noise_intensity=intensity)
+    assert cov.variance("x") == pytest.approx(intensity / (2 * k * c), rel=1e-12)  # exact, rounding only
+    assert cov.variance("v") == pytest.approx(intensity / (2 * m * c), rel=1e-12)
+    assert cov.variance("a") == math.inf
+    assert cov.derivative_std("x") == pytest.approx(cov.std("v"), rel=1e-12)  # d/dt x = v
+    assert cov.derivative_std("v") == math.inf
+
+
+@pytest.mark.parametrize("contact", [None, 1.4e9])
+@pytest.mark.parametrize("speed", [2.0, 40.0])
+def test_lyapunov_residual_is_at_rounding_level(default, contact, speed):
+    from conftest import with_hertz
+
+    sc = default if contact is None else with_hertz(default, contact)
+    sys = rs.track_vehicle_system(sc, speed)
+    p = rs.covariance(sys).state_covariance
+    a, b = sys.A, sys.B
+    residual = np.linalg.norm(a @ p + p @ a.T + b @ b.T)
+    # Bartels–Stewart is backward stable: ‖R‖ ≲ c n ε ‖A‖ ‖P‖ with n ≤ 11, ε = 2.2e-16;
+    # 1e-12 leaves a factor of ~40 over c n ε for c = 10.
+    assert residual <= 1e-12 * np.linalg.norm(a) * np.linalg.norm(p)
+    # A covariance: symmetric, positive semi-definite to rounding.
+    assert np.array_equal(p, p.T)
+    assert np.linalg.eigvalsh(p / np.outer(np.sqrt(np.diag(p)), np.sqrt(np.diag(p)))).min() > -1e-9
+
+
+def test_infinite_variance_is_per_output(default):
+    # Rigid contact under an Ω⁻⁴ spectrum: T̃ carries m_k m_p/(m_k+m_p) ü, white noise.
+    cov = rs.covariance(rs.track_vehicle_system(default, 20.0), ["T", "M", "ddu", "u"])
+    assert cov.variance("T") == math.inf and cov.variance("ddu") == math.inf
+    assert math.isfinite(cov.variance("M")) and math.isfinite(cov.variance("u"))
+    assert np.isnan(cov.matrix[0, 1])  # cross-covariance with a white-noise output is undefined
+
+
+def test_hertz_contact_gives_finite_wheel_force(default):
+    from conftest import with_hertz
+
+    cov = rs.covariance(rs.track_vehicle_system(with_hertz(default), 20.0), ["T", "F_k"])
+    assert math.isfinite(cov.std("T")) and cov.std("T") > 0
+    assert math.isfinite(cov.std("F_k"))
+
+
+def test_unstable_drive_is_an_error_naming_the_eigenvalues(default):
+    # γ = dM/dφ̇ > 0 larger than the creep damping T0 β r² feeds energy into the rotation.
+    sc = default.replace(drive=rs.Drive(450.0, 250.0, 3e6, 500.0, 5e5))
+    with pytest.raises(rs.StabilityError, match=r"unstable.*eigenvalue"):
+        rs.covariance(rs.track_vehicle_system(sc, 20.0))
+
+
+def test_free_rotation_without_damping_is_marginally_stable(default):
+    # γ = 0 and β = 0: nothing holds the rotation speed, an eigenvalue sits at 0.
+    sc = default.replace(drive=rs.Drive(450.0, 250.0, 3e6, 500.0, 0.0),
+                         adhesion=rs.Adhesion(0.0, 0.15, 220725.0))
+    with pytest.raises(rs.StabilityError, match="marginally stable"):
+        rs.covariance(rs.track_vehicle_system(sc, 20.0))
+
+
+def test_unknown_output_is_named():
+    with pytest.raises(rs.SignalError, match="no output 'Q'"):
+        rs.covariance(oscillator(1, 1, 1), ["Q"])
+
+
+def test_rice_rate_uses_the_derivative_spectrum(default):
+    # σ_Ṁ² = ∫ ω² S_M dω (quadrature) against C A P Aᵀ Cᵀ (Lyapunov).
+    sys = rs.track_vehicle_system(default, 30.0)
+    cov = rs.covariance(sys, ["M"])
+    breaks = rs.quadrature_breakpoints(sys.poles())
+    dvar = rs.variance_by_quadrature(
+        lambda w: w**2 * rs.output_psd(sys, "M", w, sides="one", per="rad"), breaks)
+    assert cov.derivative_std("M") ** 2 == pytest.approx(dvar, rel=1e-8)  # quadrature at 1e-10
+    k = 3.0
+    rate = rs.upcrossing_rate(cov.std("M"), cov.derivative_std("M"), k)
+    assert rate == pytest.approx(cov.derivative_std("M") / cov.std("M") / (2 * math.pi) * math.exp(-4.5))
+
+
+def test_python_control_lyap_agrees(default):
+    # An independent solver (python-control's lyap, scipy method) on the same matrices.
+    sys = rs.track_vehicle_system(default, 25.0)
+    p = ct.lyap(sys.A, sys.B @ sys.B.T, method="scipy")
+    c = sys.C[sys.output_labels.index("M")]
+    assert rs.covariance(sys).variance("M") == pytest.approx(c @ p @ c, rel=1e-9)  # well-conditioned case
+
+
+def test_dynamic_factor_and_exceedance():
+    assert rs.dynamic_factor(100.0, 20000.0) == pytest.approx(1.015)
+    assert rs.exceedance_probability(3.0) == pytest.approx(1 - 0.998650101968, rel=1e-9)  # Φ(3), tables
+    with pytest.raises(rs.ParameterError, match=r"mean_torque.*\[N m\]"):
+        rs.dynamic_factor(1.0, 0.0)
