@@ -39,6 +39,7 @@ from .parameters import (
 )
 from .scenario import Scenario, default_scenario, load_scenario, parse_scenario
 from .spectra import RationalSpectrum, fra_spectrum, german_spectrum, get_spectrum, spectrum_names
+from .study import CaseGrid, StudyResult, case_scenario, evaluate, study_fields, sweep
 from .system import connect_blocks, track_vehicle_system
 from .vertical import vertical_mechanics, vertical_model
 
@@ -46,6 +47,7 @@ __version__ = "0.1.0"
 
 __all__ = [
     "Adhesion",
+    "CaseGrid",
     "CovarianceResult",
     "Drive",
     "MechanicalModel",
@@ -60,10 +62,12 @@ __all__ = [
     "SpectrumError",
     "SpeedResult",
     "StabilityError",
+    "StudyResult",
     "Track",
     "Vehicle",
     "adhesion_coefficient_from_tractive_effort",
     "analyze",
+    "case_scenario",
     "check_stability",
     "connect_blocks",
     "covariance",
@@ -71,6 +75,7 @@ __all__ = [
     "drive_mechanics",
     "drive_model",
     "dynamic_factor",
+    "evaluate",
     "exceedance_probability",
     "fra_spectrum",
     "frequency_response",
@@ -86,6 +91,8 @@ __all__ = [
     "parse_scenario",
     "quadrature_breakpoints",
     "spectrum_names",
+    "study_fields",
+    "sweep",
     "to_statespace",
     "track_vehicle_system",
     "upcrossing_rate",

@@ -5,7 +5,10 @@ from __future__ import annotations
 import dataclasses
 import math
 
-from .covariance import covariance, upcrossing_rate
+import numpy as np
+
+from ._errors import StabilityError
+from .covariance import check_stability, upcrossing_rate
 from .loads import dynamic_factor, exceedance_probability
 from .system import track_vehicle_system
 
@@ -57,6 +60,10 @@ class SpeedResult:
 def analyze(scenario, speeds=None, *, k=3.0):
     """Lyapunov analysis of a scenario at each speed.
 
+    The speeds are evaluated together by the batched engine of :mod:`railstoch.study`
+    (the same variances as :func:`~railstoch.covariance` on
+    :func:`~railstoch.track_vehicle_system`, see ``docs/studies.md``).
+
     Parameters
     ----------
     scenario : Scenario
@@ -84,23 +91,36 @@ def analyze(scenario, speeds=None, *, k=3.0):
     True
     """
     speeds = scenario.speeds if speeds is None else tuple(speeds)
+    if not speeds:
+        return []
+    from .study import evaluate
+
+    study = evaluate(scenario, {"speed": speeds}, outputs=("M", "T", "F_k", "u"), k=k,
+                     derivative_outputs=("M",))
+    unstable = np.flatnonzero(~study["stable"])
+    if unstable.size:
+        # The exact route names the eigenvalues exactly as covariance() does.
+        v = float(study["speed"][unstable[0]])
+        check_stability(track_vehicle_system(scenario, v, outputs=["M"]))
+        raise StabilityError(
+            f"the system at speed {v:g} [m/s] is not asymptotically stable: max Re λ = "
+            f"{study['max_real_eigenvalue'][unstable[0]]:.6g} [1/s]"
+        )
     m0 = scenario.mean_shaft_torque
     results = []
-    for v in speeds:
-        system = track_vehicle_system(scenario, v, outputs=["u", "T", "M", "F_k"])
-        cov = covariance(system)
-        sigma_m = cov.std("M")
+    for i, v in enumerate(speeds):
+        sigma_m = float(study["sigma_M"][i])
         results.append(
             SpeedResult(
                 speed=float(v),
                 sigma_shaft_torque=sigma_m,
                 mean_shaft_torque=m0,
                 dynamic_factor=dynamic_factor(sigma_m, m0, k),
-                sigma_wheel_force=cov.std("T"),
-                sigma_tractive_force=cov.std("F_k"),
-                sigma_unevenness=cov.std("u"),
+                sigma_wheel_force=float(study["sigma_T"][i]),
+                sigma_tractive_force=float(study["sigma_F_k"][i]),
+                sigma_unevenness=float(study["sigma_u"][i]),
                 exceedance_probability=exceedance_probability(k),
-                upcrossing_rate=upcrossing_rate(sigma_m, cov.derivative_std("M"), k),
+                upcrossing_rate=upcrossing_rate(sigma_m, float(study["sigma_rate_M"][i]), k),
                 k=float(k),
             )
         )

@@ -1,0 +1,209 @@
+"""``railstoch sweep``: σ_M and the dynamic factor over speeds × varied parameters.
+
+Writes ``DIR/sweep.csv`` (one row per case, SI units in the header, a ``status``
+column) and the plots ``DIR/sigma_M.png`` and ``DIR/dynamic_factor.png``. Everything
+is written into a temporary directory next to ``DIR`` and moved into place at the end,
+so that a failed run leaves nothing behind.
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+import sys
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+from .._errors import ParameterError
+from ..study import OUTPUT_UNITS, CsvSink, make_grid, study_fields, sweep
+from ._common import add_scenario_argument, parse_speeds, parse_values, scenario_from
+
+#: At most this many curves are drawn one by one; above, the plot shows the envelope.
+MAX_CURVES = 12
+
+
+def register(sub):
+    parser = sub.add_parser(
+        "sweep", help="σ_M and dynamic factor over speeds and varied parameters (CSV and plots)",
+        description="Evaluate the Cartesian product of the speeds and of every --vary list; write "
+                    "DIR/sweep.csv and plots of σ_M and d against speed.",
+    )
+    add_scenario_argument(parser)
+    parser.add_argument(
+        "--speeds", metavar="SPEEDS",
+        help="speeds [m/s]: a comma list '10,20,30' or a range 'start:stop:step' (stop included)",
+    )
+    parser.add_argument(
+        "--vary", metavar="FIELD=VALUES", action="append", default=[],
+        help="a scenario field and its values, e.g. track.stiffness=5e7:2e8:1e7 or "
+             "adhesion.creep_slope=0.5,1,2 (SI units; repeatable)",
+    )
+    parser.add_argument("--out", metavar="DIR", required=True, help="output directory")
+    parser.add_argument(
+        "--outputs", metavar="NAMES", default="M",
+        help=f"comma list of outputs whose σ goes into the CSV (M always); from {', '.join(OUTPUT_UNITS)}",
+    )
+    parser.add_argument("--k", type=float, default=3.0, help="level of the dynamic factor [-] (default 3)")
+    parser.add_argument("--chunk-size", type=int, default=100_000, help="cases per batch [-]")
+    parser.add_argument(
+        "--scheduler", metavar="ADDRESS", default=None,
+        help="run on Dask: 'local' for an embedded cluster or a scheduler address tcp://host:port",
+    )
+    parser.set_defaults(run=run)
+
+
+def parse_vary(items, scenario):
+    """``{field: values}`` from the ``--vary FIELD=VALUES`` arguments."""
+    fields = study_fields(scenario)
+    vary = {}
+    for item in items:
+        name, sep, text = item.partition("=")
+        name = name.strip()
+        if not sep or not name:
+            raise ParameterError(f"--vary needs FIELD=VALUES, got {item!r}")
+        if name == "speed":
+            raise ParameterError("give the speeds [m/s] with --speeds, not --vary")
+        if name not in fields:
+            from ..study import _unknown_field
+
+            raise _unknown_field(name, scenario)
+        if name in vary:
+            raise ParameterError(f"--vary {name} [{fields[name]}] is given twice")
+        vary[name] = parse_values(text, name, fields[name])
+    return vary
+
+
+class _PlotData:
+    """Accumulates σ_M and d per speed, per combination or as an envelope."""
+
+    def __init__(self, grid):
+        self.n_speeds = len(grid.axes[-1][1])
+        self.combos = len(grid) // self.n_speeds
+        self.each = self.combos <= MAX_CURVES
+        shape = (self.combos, self.n_speeds) if self.each else (self.n_speeds,)
+        self.data = {}
+        for key in ("sigma_M", "dynamic_factor"):
+            if self.each:
+                self.data[key] = np.full(shape, np.nan)
+            else:
+                self.data[key] = {"min": np.full(shape, np.inf), "max": np.full(shape, -np.inf),
+                                  "sum": np.zeros(shape), "count": np.zeros(shape)}
+        self.offset = 0
+        self.unstable = 0
+
+    def __call__(self, part):
+        rows = self.offset + np.arange(len(part))
+        combo, speed = np.divmod(rows, self.n_speeds)
+        self.unstable += int(np.count_nonzero(~part["stable"]))
+        for key, acc in self.data.items():
+            values = part[key]
+            if self.each:
+                acc[combo, speed] = values
+            else:
+                ok = np.isfinite(values)
+                np.minimum.at(acc["min"], speed[ok], values[ok])
+                np.maximum.at(acc["max"], speed[ok], values[ok])
+                np.add.at(acc["sum"], speed[ok], values[ok])
+                np.add.at(acc["count"], speed[ok], 1)
+        self.offset += len(part)
+
+
+def _label(grid, combo):
+    axes = grid.axes[:-1]
+    if not axes:
+        return "base scenario"
+    idx = np.unravel_index(combo, [len(v) for _, v in axes])
+    fields = study_fields()
+    return ", ".join(f"{name} = {values[i]:.4g} [{fields[name]}]" for (name, values), i in zip(axes, idx))
+
+
+def _plot(path, grid, acc, key, ylabel, title, source):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    speeds = grid.axes[-1][1]
+    fig, ax = plt.subplots(figsize=(7.5, 4.8), layout="constrained")
+    data = acc.data[key]
+    if acc.each:
+        styles = ("-", "--", ":", "-.")
+        for combo in range(acc.combos):
+            label = _label(grid, combo)
+            if not np.any(np.isfinite(data[combo])):
+                label += " — unstable at every speed"
+            ax.plot(speeds, data[combo], marker="." if len(speeds) < 30 else None,
+                    linestyle=styles[(combo // 10) % len(styles)], label=label)
+        if acc.combos > 1:
+            ax.legend(fontsize="small")
+    else:
+        with np.errstate(invalid="ignore", divide="ignore"):
+            mean = np.where(data["count"] > 0, data["sum"] / data["count"], np.nan)
+        lo = np.where(data["count"] > 0, data["min"], np.nan)
+        hi = np.where(data["count"] > 0, data["max"], np.nan)
+        ax.fill_between(speeds, lo, hi, alpha=0.3, label=f"min … max over {acc.combos} combinations")
+        ax.plot(speeds, mean, label="mean over the stable combinations")
+        ax.legend(fontsize="small")
+    ax.set_xlabel("speed v [m/s]")
+    ax.set_ylabel(ylabel)
+    note = f"; {acc.unstable} unstable cases not drawn" if acc.unstable else ""
+    ax.set_title(f"{title} — {source}{note}", fontsize="medium")
+    ax.grid(True, alpha=0.3)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def run(args):
+    scenario = scenario_from(args)
+    speeds = parse_speeds(args.speeds) if args.speeds else scenario.speeds
+    vary = parse_vary(args.vary, scenario)
+    outputs = tuple(dict.fromkeys(["M"] + [o.strip() for o in args.outputs.split(",") if o.strip()]))
+    for name in outputs:
+        if name not in OUTPUT_UNITS:
+            raise ParameterError(f"unknown output {name!r}; outputs: {', '.join(OUTPUT_UNITS)}")
+    if args.chunk_size < 1:
+        raise ParameterError(f"--chunk-size must be >= 1 [cases], got {args.chunk_size}")
+    grid = make_grid(scenario, speeds, vary)
+    out = Path(args.out)
+    if out.exists() and not out.is_dir():
+        raise ParameterError(f"--out {out} exists and is not a directory")
+    parent = out.resolve().parent
+    if not parent.is_dir():
+        raise ParameterError(f"--out: the directory {parent} does not exist")
+    tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", dir=parent))
+    try:
+        plot_data = _PlotData(grid)
+        with open(tmp / "sweep.csv", "w", encoding="utf-8", newline="") as fh:
+            csv_sink = CsvSink(fh)
+
+            def sink(part):
+                csv_sink(part)
+                plot_data(part)
+
+            try:
+                sweep(scenario, speeds, vary, outputs=outputs, k=args.k, chunk_size=args.chunk_size,
+                      progress=None, scheduler=args.scheduler, sink=sink)
+            except (OSError, TimeoutError) as exc:
+                if args.scheduler is None:
+                    raise
+                raise ParameterError(f"--scheduler {args.scheduler}: cannot use the Dask scheduler ({exc})") from None
+        source = f"{scenario.source}, {scenario.irregularity.name}"
+        _plot(tmp / "sigma_M.png", grid, plot_data, "sigma_M", "σ_M [N m]", "Shaft-torque σ_M", source)
+        _plot(tmp / "dynamic_factor.png", grid, plot_data, "dynamic_factor", f"d = 1 + {args.k:g}σ_M/M0 [-]",
+              "Dynamic factor d", source)
+        if out.exists():
+            for item in tmp.iterdir():
+                os.replace(item, out / item.name)
+            tmp.rmdir()
+        else:
+            os.replace(tmp, out)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+    unstable = f", {plot_data.unstable} unstable (status column)" if plot_data.unstable else ""
+    print(f"railstoch sweep: {len(grid)} cases{unstable} -> {out / 'sweep.csv'}, "
+          f"{out / 'sigma_M.png'}, {out / 'dynamic_factor.png'}")
+    sys.stdout.flush()
+    return 0

@@ -1,0 +1,776 @@
+r"""Parameter studies: σ, :math:`M_0` and the dynamic factor for many cases at once.
+
+A *case* is the scenario with some fields replaced: the running ``speed`` [m/s]
+and any numeric field of the parameter classes, named ``section.field``
+(``"track.stiffness"``, ``"adhesion.creep_slope"``, ``"drive.motor_torque_slope"``,
+``"vehicle.sprung_mass"``, ``"adhesion.adhesion_coefficient"``, …; see
+:func:`study_fields`). :func:`evaluate` takes arrays of such values (one entry per
+case), :func:`sweep` the Cartesian product of value lists, which it generates chunk
+by chunk (:class:`CaseGrid`), locally or on a Dask cluster.
+
+No python-control object is built per case. The cascade
+w → track filter → vertical model → drive is lower block-triangular, so each output
+is a product of block transfer functions,
+
+.. math::
+
+    \frac{y}{w}(s) = v^{-1/2}\,\frac{b_1(s/v)}{a_1(s/v)}
+        \cdot \frac{N_{T}(s)}{\Delta_v(s)} \cdot \frac{N_{y}(s)}{\Delta_d(s)},
+
+with the speed entering only the track filter (:math:`b_1/a_1` is the filter at
+1 m/s). The block polynomials come from the mechanical matrices of all cases at once
+(:mod:`railstoch._batched`), and the variance is the H2 integral of the product,
+evaluated by Åström's Routh-table recursion, which also decides stability. The
+derivation, the scaling of the Laplace variable and the accuracy checks are in
+``docs/studies.md``. Cases whose fast result cannot be trusted to 1e-9 are solved
+again by the exact per-case route (:func:`railstoch.covariance` on
+:func:`railstoch.track_vehicle_system`); the ``route`` column says which one was used.
+
+Unstable cases are not errors here: their σ and d are NaN, ``stable`` is False,
+``status`` is ``"unstable"`` and ``max_real_eigenvalue`` [1/s] is the largest real
+part of the eigenvalues of the interconnected system.
+"""
+
+from __future__ import annotations
+
+import csv
+import dataclasses
+import io
+import math
+import sys
+from collections.abc import Mapping
+
+import numpy as np
+
+from . import _batched
+from ._errors import ParameterError, SignalError, StabilityError
+from .covariance import STABILITY_RTOL, covariance
+from .parameters import Adhesion, Drive, Track, Vehicle
+from .scenario import SCHEMA
+from .system import track_vehicle_system
+
+__all__ = [
+    "OUTPUT_UNITS",
+    "CaseGrid",
+    "StudyResult",
+    "case_scenario",
+    "evaluate",
+    "study_fields",
+    "sweep",
+]
+
+_SECTIONS = {"vehicle": Vehicle, "track": Track, "drive": Drive, "adhesion": Adhesion}
+
+#: Units of the outputs whose σ a study can report.
+OUTPUT_UNITS = {
+    "u": "m", "du": "m/s", "ddu": "m/s²",
+    "T": "N", "z": "m", "z_k": "m", "z_p": "m", "dz": "m/s", "dz_k": "m/s", "dz_p": "m/s",
+    "M": "N m", "M_total": "N m", "F_k": "N", "omega": "rad/s", "omega_k": "rad/s", "twist": "rad",
+}
+
+#: Relative deviation above which the fast route is not trusted: two evaluations with
+#: Laplace scalings a factor 4 apart round differently; where they differ by more than
+#: this, the case goes to the exact per-case solver. 1e-11 leaves a factor 100 of margin
+#: to the promised 1e-9.
+CONSISTENCY_RTOL = 1e-11
+
+#: A coefficient of the scaled numerator at or above the denominator degree counts as
+#: zero (no direct white-noise path, finite variance) when it is below this fraction of
+#: the largest coefficient: products of rounded coefficients that cancel exactly in
+#: exact arithmetic leave residues of a few ulp (1e-16) times the largest one.
+DIRECT_TERM_RTOL = 1e-12
+
+
+def study_fields(scenario=None):
+    """The fields a study can vary, with their units.
+
+    Parameters
+    ----------
+    scenario : Scenario, optional
+        If given, ``track.contact_stiffness`` is listed only for a Hertz-contact
+        scenario (a rigid-contact scenario has a different model structure).
+
+    Returns
+    -------
+    dict
+        ``{"speed": "m/s", "vehicle.sprung_mass": "kg", …}``.
+
+    Examples
+    --------
+    >>> study_fields()["track.stiffness"]
+    'N/m'
+    """
+    fields = {"speed": "m/s"}
+    for section in _SECTIONS:
+        for key, unit in SCHEMA[section].items():
+            key = key.rstrip("?")
+            if key == "tractive_effort":
+                continue
+            if key == "contact_stiffness" and scenario is not None and scenario.track.contact_stiffness is None:
+                continue
+            fields[f"{section}.{key}"] = unit
+    return fields
+
+
+def _unknown_field(name, scenario):
+    valid = ", ".join(f"{k} [{u}]" for k, u in study_fields(scenario).items())
+    if name == "track.contact_stiffness":
+        return ParameterError(
+            "`track.contact_stiffness` [N/m] can only be varied for a scenario with Hertz contact "
+            f"(set [track] contact_stiffness); valid fields: {valid}"
+        )
+    return ParameterError(f"unknown study field {name!r}; valid fields: {valid}")
+
+
+def _base_values(scenario):
+    values = {}
+    for section in _SECTIONS:
+        obj = getattr(scenario, section)
+        for f in dataclasses.fields(obj):
+            values[f"{section}.{f.name}"] = getattr(obj, f.name)
+    return values
+
+
+def _check_values(scenario, name, values):
+    """Validate an array of values for one field through the parameter class itself.
+
+    The checks are thresholds (finite, > 0, >= 0, < 1), so checking the smallest and the
+    largest value checks them all.
+    """
+    unit = study_fields()[name]
+    if values.ndim != 1 or values.size == 0:
+        raise ParameterError(f"`{name}` needs a non-empty 1-D array of values [{unit}]")
+    if not np.all(np.isfinite(values)):
+        bad = values[~np.isfinite(values)][0]
+        raise ParameterError(f"`{name}` must be finite [{unit}], got {bad!r}")
+    for value in (float(values.min()), float(values.max())):
+        if name == "speed":
+            if not value > 0:
+                raise ParameterError(f"`speed` must be > 0 [m/s], got {value!r}")
+            continue
+        section, key = name.split(".")
+        try:
+            dataclasses.replace(getattr(scenario, section), **{key: value})
+        except ParameterError as exc:
+            raise ParameterError(f"{name}: {exc}") from None
+
+
+def case_scenario(scenario, case):
+    """The :class:`~railstoch.Scenario` of one case.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        The base scenario.
+    case : mapping
+        ``{field: value}``, fields as in :func:`study_fields`; ``"speed"`` becomes the
+        scenario's only speed.
+
+    Examples
+    --------
+    >>> from railstoch import default_scenario
+    >>> sc = case_scenario(default_scenario(), {"speed": 25.0, "track.stiffness": 8e7})
+    >>> sc.track.stiffness, sc.speeds
+    (80000000.0, (25.0,))
+    """
+    changes = {}
+    for name, value in case.items():
+        if name == "speed":
+            changes["speeds"] = (float(value),)
+            continue
+        if name not in study_fields(scenario):
+            raise _unknown_field(name, scenario)
+        section, key = name.split(".")
+        obj = changes.get(section, getattr(scenario, section))
+        changes[section] = dataclasses.replace(obj, **{key: float(value)})
+    return scenario.replace(**changes)
+
+
+# -- results ----------------------------------------------------------------------------------
+
+
+class StudyResult:
+    """Per-case results of a study, one array per column, SI units.
+
+    Columns: the case fields (``speed`` and the varied fields), ``sigma_<output>``
+    for each requested output, ``mean_shaft_torque`` :math:`M_0`, ``dynamic_factor``
+    :math:`d = 1 + k\\sigma_M/M_0`, ``stable``, ``max_real_eigenvalue`` (NaN for
+    stable cases, where it is not computed), ``status`` (``"ok"`` or ``"unstable"``)
+    and ``route`` (``"fast"`` or ``"exact"``).
+
+    Examples
+    --------
+    >>> from railstoch import default_scenario
+    >>> res = evaluate(default_scenario(), {"speed": [10.0, 20.0]})
+    >>> len(res), res.units["sigma_M"]
+    (2, 'N m')
+    """
+
+    def __init__(self, columns, units):
+        self.columns = dict(columns)
+        self.units = dict(units)
+
+    def __len__(self):
+        return len(next(iter(self.columns.values()))) if self.columns else 0
+
+    def __getitem__(self, name):
+        try:
+            return self.columns[name]
+        except KeyError:
+            raise SignalError(f"no result column {name!r}; columns are {', '.join(self.columns)}") from None
+
+    def __repr__(self):
+        return f"<StudyResult: {len(self)} cases, columns {', '.join(self.columns)}>"
+
+    @classmethod
+    def concatenate(cls, results):
+        """One result from several with the same columns (chunks, in order)."""
+        results = list(results)
+        if not results:
+            raise SignalError("nothing to concatenate")
+        first = results[0]
+        return cls({k: np.concatenate([r.columns[k] for r in results]) for k in first.columns}, first.units)
+
+    def header(self):
+        """CSV header cells, ``name [unit]``."""
+        return [f"{name} [{self.units[name]}]" if self.units.get(name) else name for name in self.columns]
+
+    def write_csv(self, file, *, header=True):
+        """Write the rows as CSV to an open text file (``repr`` precision, ``nan``/``inf``)."""
+        writer = csv.writer(file, lineterminator="\n")
+        if header:
+            writer.writerow(self.header())
+        cols = []
+        for name, values in self.columns.items():
+            if values.dtype == bool:
+                cols.append(np.where(values, "1", "0"))
+            elif values.dtype.kind in "fi":
+                cols.append([repr(float(x)) for x in values])
+            else:
+                cols.append(values.astype(str))
+        writer.writerows(zip(*cols))
+
+    def to_csv(self, path):
+        """Write the CSV to ``path`` (overwritten)."""
+        with open(path, "w", encoding="utf-8", newline="") as fh:
+            self.write_csv(fh)
+
+
+# -- the engine -------------------------------------------------------------------------------
+
+
+def _track_polynomials(spectrum):
+    """Ascending ``(a1, b1)`` of the shaping filter at 1 m/s, read from its realisation."""
+    filt = spectrum.shaping_filter(1.0)
+    a = np.asarray(filt.A, float)
+    c = np.asarray(filt.C, float)
+    a1 = np.concatenate([-a[-1, :], [1.0]])
+    return a1, c[0].copy(), list(filt.output_labels)
+
+
+def _scale(poly, omega_ref):
+    """Coefficients of p(ω_ref s̃) normalised to max |coefficient| 1, and the log factor.
+
+    ``poly`` is (L, N), ascending coefficients per column.
+    """
+    scaled = np.empty_like(poly)
+    power = np.ones_like(omega_ref)
+    for j in range(poly.shape[0]):
+        scaled[j] = poly[j] * power
+        power = power * omega_ref
+    norm = np.max(np.abs(scaled), axis=0)
+    norm = np.where(norm > 0, norm, 1.0)
+    return scaled / norm, np.log(norm)
+
+
+def _log_root_scale(poly):
+    """log(|p_0/p_n|) and degree n, for the geometric mean of the root magnitudes."""
+    with np.errstate(divide="ignore"):
+        value = np.log(np.abs(poly[0])) - np.log(np.abs(poly[-1]))
+    return value, poly.shape[0] - 1
+
+
+def _h2_of(num_parts, den_parts, log_gain, omega_ref):
+    """σ² of the product of scaled polynomial factors; ``inf`` for a direct term."""
+    num = num_parts[0]
+    for part in num_parts[1:]:
+        num = _batched.polymul(num, part)
+    den = den_parts[0]
+    for part in den_parts[1:]:
+        den = _batched.polymul(den, part)
+    n = den.shape[0] - 1
+    if num.shape[0] > n:
+        extra = np.max(np.abs(num[n:]), axis=0)
+        direct = extra > DIRECT_TERM_RTOL * np.max(np.abs(num), axis=0)
+        num = num[:n]
+    else:
+        direct = np.zeros(num.shape[1], dtype=bool)
+        num = np.concatenate([num, np.zeros((n - num.shape[0], num.shape[1]))], axis=0)
+    integral, stable = _batched.h2_integral(num, den)
+    with np.errstate(over="ignore"):
+        var = integral * omega_ref * np.exp(2 * log_gain)
+    var = np.where(direct & stable, np.inf, var)
+    return var, stable
+
+
+class _Engine:
+    """The structure of a scenario's model, fixed once; evaluates batches of cases."""
+
+    def __init__(self, scenario, outputs, derivative_outputs):
+        self.scenario = scenario
+        self.hertz = scenario.track.contact_stiffness is not None
+        self.outputs = tuple(outputs)
+        self.derivative_outputs = tuple(derivative_outputs)
+        wanted = list(dict.fromkeys(self.outputs + self.derivative_outputs + ("M",)))
+        for name in wanted:
+            if name not in OUTPUT_UNITS:
+                raise SignalError(f"no output {name!r}; outputs are {', '.join(OUTPUT_UNITS)}")
+        # One exact build checks the signal contract (e.g. rigid contact needs `ddu`).
+        track_vehicle_system(scenario, scenario.speeds[0], outputs=wanted)
+        self.a1, self.b1, self.track_outputs = _track_polynomials(scenario.irregularity)
+        self.track_poles = np.roots(self.a1[::-1])
+        self.wanted = wanted
+        self.vertical_wanted = [y for y in wanted if y in _batched.VERTICAL_OUTPUTS]
+        self.drive_wanted = [y for y in wanted if y in _batched.DRIVE_OUTPUTS]
+        if self.drive_wanted and "T" not in self.vertical_wanted:
+            self.vertical_wanted.append("T")
+        self.base = _base_values(scenario)
+
+    def parameters(self, cases, n):
+        p = {}
+        for name, value in self.base.items():
+            if name in cases:
+                p[name] = cases[name]
+            elif value is not None:
+                p[name] = np.full(n, float(value))
+        return p
+
+    def run(self, cases, k):
+        n = len(cases["speed"])
+        p = self.parameters(cases, n)
+        v = cases["speed"]
+        vert = _batched.vertical_arrays(p, n, self.hertz)
+        drive = _batched.drive_arrays(p, n)
+        powers = (0, 1, 2) if not self.hertz else (0,)
+        dv, nv = _batched.block_transfer(vert, powers, self.vertical_wanted)
+        if self.drive_wanted:
+            dd, nd = _batched.block_transfer(drive, (0,), self.drive_wanted)
+        else:
+            dd, nd = _batched.block_transfer(drive, (0,), ["M"])
+        vpow = (1.0 / v)[None, :] ** np.arange(len(self.a1))[:, None]
+        at = self.a1[:, None] * vpow
+        bt = self.b1[:, None] * vpow[:len(self.b1)]
+
+        variances = {}
+        stable = None
+        for attempt, factor in enumerate((1.0, 4.0)):
+            logs = [_log_root_scale(q) for q in (at, dv, dd)]
+            log_ref = sum(x for x, _ in logs) / sum(d for _, d in logs)
+            omega_ref = np.exp(np.where(np.isfinite(log_ref), log_ref, 0.0)) * factor
+            at_s, lat = _scale(at, omega_ref)
+            bt_s, lbt = _scale(bt, omega_ref)
+            dv_s, ldv = _scale(dv, omega_ref)
+            dd_s, ldd = _scale(dd, omega_ref)
+            result = {}
+            for y in self.wanted:
+                for deriv in (False, True):
+                    if deriv and y not in self.derivative_outputs:
+                        continue
+                    nums = [bt_s]
+                    log_gain = lbt - lat - 0.5 * np.log(v)
+                    if y in self.track_outputs:
+                        dens = [at_s]
+                    elif y in _batched.VERTICAL_OUTPUTS:
+                        dens = [at_s, dv_s]
+                        log_gain = log_gain - ldv
+                    else:
+                        dens = [at_s, dv_s, dd_s]
+                        log_gain = log_gain - ldv - ldd
+                    if y in ("du", "ddu") or deriv:
+                        power = {"du": 1, "ddu": 2}.get(y, 0) + int(deriv)
+                        shift = np.zeros((power + 1, n))
+                        shift[power] = 1.0
+                        nums.append(shift)
+                        log_gain = log_gain + power * np.log(omega_ref)
+                    if y in self.vertical_wanted:
+                        q, lq = _scale(nv[y], omega_ref)
+                        nums.append(q)
+                        log_gain = log_gain + lq
+                    elif y in self.drive_wanted:
+                        q1, l1 = _scale(nv["T"], omega_ref)
+                        q2, l2 = _scale(nd[y], omega_ref)
+                        nums += [q1, q2]
+                        log_gain = log_gain + l1 + l2
+                    var, st = _h2_of(nums, dens, log_gain, omega_ref)
+                    result[(y, deriv)] = var
+                    if y == "M" and not deriv:
+                        stable_now = st
+            variances[attempt] = result
+            stable = stable_now if stable is None else stable & stable_now
+        trusted = stable.copy()
+        for key, first in variances[0].items():
+            second = variances[1][key]
+            both_inf = np.isinf(first) & np.isinf(second)
+            with np.errstate(invalid="ignore"):
+                close = np.abs(first - second) <= CONSISTENCY_RTOL * np.abs(first)
+            trusted &= both_inf | close
+        return variances[0], stable, trusted, (v, vert, drive)
+
+    def max_real_eigenvalue(self, v, vert, drive, index):
+        """Largest Re λ [1/s] of the interconnected system for the cases ``index``."""
+        if index.size == 0:
+            return np.empty(0), np.empty(0)
+        av = _batched.block_statespace(_subset(vert, index))[0]
+        ad = _batched.block_statespace(_subset(drive, index))[0]
+        eig = np.concatenate([
+            v[index, None] * self.track_poles[None, :],
+            np.linalg.eigvals(av),
+            np.linalg.eigvals(ad),
+        ], axis=1)
+        return eig.real.max(axis=1), np.abs(eig).max(axis=1)
+
+
+def _subset(block, index):
+    return _batched.BlockArrays(
+        mass=block.mass[index], damping=block.damping[index], stiffness=block.stiffness[index],
+        input_matrix=block.input_matrix[index], cq=block.cq[index], cv=block.cv[index], ca=block.ca[index],
+        feedthrough=block.feedthrough[index], outputs=block.outputs, inputs=block.inputs, cyclic=block.cyclic,
+    )
+
+
+def _exact_case(scenario, case, wanted, derivative_outputs):
+    """σ² of the outputs of one case by the core solver, or None if it is unstable."""
+    sc = case_scenario(scenario, case)
+    system = track_vehicle_system(sc, case["speed"], outputs=wanted)
+    try:
+        cov = covariance(system)
+    except StabilityError:
+        return None
+    out = {(y, False): cov.variance(y) for y in wanted}
+    for y in derivative_outputs:
+        out[(y, True)] = float(cov.derivative_variance[cov.outputs.index(y)])
+    return out
+
+
+def _as_cases(scenario, cases):
+    if not isinstance(cases, Mapping):
+        raise ParameterError("`cases` must be a mapping {field: values}, fields as in study_fields()")
+    if "speed" not in cases:
+        raise ParameterError("`cases` needs the running `speed` [m/s]")
+    fields = study_fields(scenario)
+    arrays = {}
+    for name, values in cases.items():
+        if name not in fields:
+            raise _unknown_field(name, scenario)
+        try:
+            arrays[name] = np.atleast_1d(np.asarray(values, dtype=float))
+        except (TypeError, ValueError):
+            raise ParameterError(f"`{name}` must be numbers [{fields[name]}], got {values!r}") from None
+    try:
+        shape = np.broadcast_shapes(*(a.shape for a in arrays.values()))
+    except ValueError:
+        raise ParameterError(
+            "the case arrays must have one common length, got "
+            + ", ".join(f"{k}: {a.shape}" for k, a in arrays.items())
+        ) from None
+    if len(shape) != 1:
+        raise ParameterError(f"the case arrays must be 1-D, got shape {shape}")
+    arrays = {k: np.ascontiguousarray(np.broadcast_to(a, shape), dtype=float) for k, a in arrays.items()}
+    for name, a in arrays.items():
+        _check_values(scenario, name, a)
+    return arrays
+
+
+def evaluate(scenario, cases, *, outputs=("M",), k=3.0, derivative_outputs=()):
+    """σ of named outputs, :math:`M_0` and the dynamic factor for arrays of cases.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        The base case; every field not in ``cases`` keeps its value.
+    cases : mapping
+        ``{field: values}``: ``"speed"`` [m/s] is required, other fields as in
+        :func:`study_fields`; arrays of one common length N (scalars broadcast).
+    outputs : sequence of str
+        Outputs whose standard deviation is reported as ``sigma_<name>`` (see
+        :data:`OUTPUT_UNITS`); ``inf`` where the output has a white-noise component.
+        ``sigma_M`` is always reported (it gives the dynamic factor).
+    k : float
+        Level of the dynamic factor in standard deviations [-].
+    derivative_outputs : sequence of str
+        Outputs whose time derivative's σ is also reported, as ``sigma_rate_<name>``
+        [unit/s] (``inf`` where not finite).
+
+    Returns
+    -------
+    StudyResult
+        Columns in the order: case fields, σ columns, ``mean_shaft_torque`` [N m],
+        ``dynamic_factor`` [-], ``stable``, ``max_real_eigenvalue`` [1/s], ``status``,
+        ``route``.
+
+    Raises
+    ------
+    ParameterError
+        For an unknown field or an invalid value (naming the field and its unit).
+    SignalError
+        For an unknown output.
+
+    Examples
+    --------
+    >>> from railstoch import default_scenario
+    >>> sc = default_scenario()
+    >>> res = evaluate(sc, {"speed": 20.0, "drive.motor_torque_slope": [-2000.0, 5e4]})
+    >>> res["status"].tolist()
+    ['ok', 'unstable']
+    >>> bool(res["max_real_eigenvalue"][1] > 0), bool(np.isnan(res["sigma_M"][1]))
+    (True, True)
+    """
+    arrays = _as_cases(scenario, cases)
+    outputs = tuple(dict.fromkeys(("M",) + tuple(outputs)))
+    engine = _Engine(scenario, outputs, derivative_outputs)
+    return _evaluate_arrays(engine, arrays, float(k))
+
+
+def _evaluate_arrays(engine, arrays, k):
+    scenario = engine.scenario
+    n = len(arrays["speed"])
+    variances, stable, trusted, (v, vert, drive) = engine.run(arrays, k)
+    route = np.full(n, "fast", dtype="<U5")
+    # Unstable by Routh: confirm with the eigenvalues, with the core solver's margin.
+    unstable_idx = np.flatnonzero(~stable)
+    max_re = np.full(n, np.nan)
+    re, mag = engine.max_real_eigenvalue(v, vert, drive, unstable_idx)
+    confirmed = re >= -STABILITY_RTOL * np.maximum(1.0, mag)
+    max_re[unstable_idx[confirmed]] = re[confirmed]
+    suspect = np.flatnonzero((stable & ~trusted))
+    suspect = np.union1d(suspect, unstable_idx[~confirmed])
+    stable = stable.copy()
+    for i in suspect:
+        case = {name: float(a[i]) for name, a in arrays.items()}
+        exact = _exact_case(scenario, case, engine.wanted, engine.derivative_outputs)
+        route[i] = "exact"
+        if exact is None:
+            stable[i] = False
+            r, _ = engine.max_real_eigenvalue(v, vert, drive, np.array([i]))
+            max_re[i] = r[0]
+            continue
+        stable[i] = True
+        max_re[i] = np.nan
+        for key in variances:
+            variances[key][i] = exact[key]
+    columns, units = {}, {}
+    for name, a in arrays.items():
+        columns[name] = a
+        units[name] = study_fields()[name]
+    for y in engine.outputs:
+        columns[f"sigma_{y}"] = np.sqrt(np.where(stable, variances[(y, False)], np.nan))
+        units[f"sigma_{y}"] = OUTPUT_UNITS[y]
+    for y in engine.derivative_outputs:
+        columns[f"sigma_rate_{y}"] = np.sqrt(np.where(stable, variances[(y, True)], np.nan))
+        units[f"sigma_rate_{y}"] = f"{OUTPUT_UNITS[y]}/s"
+    p = engine.parameters(arrays, n)
+    m0 = p["vehicle.wheel_radius"] * p["adhesion.adhesion_coefficient"] * p["adhesion.static_wheel_load"]
+    columns["mean_shaft_torque"], units["mean_shaft_torque"] = m0, "N m"
+    columns["dynamic_factor"] = 1.0 + k * columns["sigma_M"] / np.abs(m0)
+    units["dynamic_factor"] = "-"
+    columns["stable"], units["stable"] = stable, ""
+    columns["max_real_eigenvalue"], units["max_real_eigenvalue"] = max_re, "1/s"
+    columns["status"] = np.where(stable, "ok", "unstable")
+    units["status"] = ""
+    columns["route"], units["route"] = route, ""
+    return StudyResult(columns, units)
+
+
+# -- grids of cases ------------------------------------------------------------------------------
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class CaseGrid:
+    """The Cartesian product of value lists, generated chunk by chunk.
+
+    The last axis varies fastest; :func:`sweep` puts ``speed`` last, so that the
+    rows of one combination of the other fields are consecutive.
+
+    Parameters
+    ----------
+    scenario : Scenario
+    axes : sequence of (str, array_like)
+        ``(field, values)`` pairs, fields as in :func:`study_fields`.
+
+    Examples
+    --------
+    >>> from railstoch import default_scenario
+    >>> g = CaseGrid(default_scenario(), [("track.stiffness", [5e7, 1e8]), ("speed", [10.0, 20.0, 30.0])])
+    >>> len(g), g.cases(2, 4)["speed"].tolist(), g.cases(2, 4)["track.stiffness"].tolist()
+    (6, [30.0, 10.0], [50000000.0, 100000000.0])
+    """
+
+    scenario: object
+    axes: tuple
+
+    def __post_init__(self):
+        axes = []
+        seen = set()
+        fields = study_fields(self.scenario)
+        for name, values in self.axes:
+            if name not in fields:
+                raise _unknown_field(name, self.scenario)
+            if name in seen:
+                raise ParameterError(f"`{name}` [{fields[name]}] is given twice")
+            seen.add(name)
+            try:
+                values = np.atleast_1d(np.asarray(values, dtype=float))
+            except (TypeError, ValueError):
+                raise ParameterError(f"`{name}` must be numbers [{fields[name]}], got {values!r}") from None
+            _check_values(self.scenario, name, values)
+            values = values.copy()
+            values.setflags(write=False)
+            axes.append((name, values))
+        if "speed" not in seen:
+            raise ParameterError("a case grid needs the running `speed` [m/s]")
+        object.__setattr__(self, "axes", tuple(axes))
+
+    @property
+    def shape(self):
+        return tuple(len(values) for _, values in self.axes)
+
+    def __len__(self):
+        return math.prod(self.shape)
+
+    def cases(self, start, stop):
+        """``{field: values}`` of the cases ``start`` … ``stop - 1`` (row-major order)."""
+        index = np.arange(start, min(stop, len(self)), dtype=np.int64)
+        sub = np.unravel_index(index, self.shape)
+        return {name: values[i] for (name, values), i in zip(self.axes, sub)}
+
+    def chunks(self, chunk_size):
+        """``(start, stop)`` of consecutive chunks of at most ``chunk_size`` cases."""
+        size = int(chunk_size)
+        if size < 1:
+            raise ParameterError(f"`chunk_size` must be >= 1 [cases], got {chunk_size!r}")
+        return [(s, min(s + size, len(self))) for s in range(0, len(self), size)]
+
+
+def evaluate_chunk(grid, start, stop, *, outputs=("M",), k=3.0, derivative_outputs=()):
+    """:func:`evaluate` on the cases ``start`` … ``stop - 1`` of a :class:`CaseGrid`."""
+    engine = _Engine(grid.scenario, tuple(dict.fromkeys(("M",) + tuple(outputs))), derivative_outputs)
+    return _evaluate_arrays(engine, grid.cases(start, stop), float(k))
+
+
+class _Progress:
+    """A plain one-line progress bar on stderr, only when stderr is a terminal."""
+
+    def __init__(self, total, enabled=None, stream=None):
+        self.stream = stream or sys.stderr
+        self.enabled = (hasattr(self.stream, "isatty") and self.stream.isatty()) if enabled is None else enabled
+        self.total = max(int(total), 1)
+        self.done = 0
+
+    def update(self, count):
+        self.done += count
+        if self.enabled:
+            frac = min(self.done / self.total, 1.0)
+            bar = "#" * int(30 * frac)
+            self.stream.write(f"\r[{bar:<30}] {self.done}/{self.total} cases")
+            self.stream.flush()
+
+    def close(self):
+        if self.enabled:
+            self.stream.write("\n")
+            self.stream.flush()
+
+
+def sweep(scenario, speeds=None, vary=None, *, outputs=("M",), k=3.0, chunk_size=100_000,
+          progress=False, scheduler=None, sink=None):
+    """Evaluate the Cartesian product of speeds and varied fields.
+
+    Parameters
+    ----------
+    scenario : Scenario
+    speeds : array_like, optional
+        Running speeds [m/s]; the scenario's own by default.
+    vary : mapping, optional
+        ``{field: values}``, fields as in :func:`study_fields`; the cases are the
+        product of ``speeds`` and all value lists.
+    outputs, k
+        As for :func:`evaluate`.
+    chunk_size : int
+        Cases per batch [-]; bounds the memory (about 2 kB per case while it is
+        evaluated).
+    progress : bool or None
+        Show a progress bar on stderr; ``None``: only if stderr is a terminal.
+    scheduler : None, "local", str or distributed.Client
+        ``None`` runs in this process; otherwise the chunks run on Dask
+        (:func:`railstoch.distributed.sweep_distributed`): ``"local"`` starts an
+        embedded ``LocalCluster``, a string is a scheduler address, or a ``Client``.
+    sink : callable, optional
+        Called with each chunk's :class:`StudyResult`, in order; nothing is kept and
+        ``None`` is returned (for studies too large to hold in memory).
+
+    Returns
+    -------
+    StudyResult or None
+        Rows in the grid order, ``speed`` varying fastest; ``None`` with a ``sink``.
+
+    Examples
+    --------
+    >>> from railstoch import default_scenario
+    >>> res = sweep(default_scenario(), [10.0, 20.0], {"adhesion.creep_slope": [1.0, 2.0]})
+    >>> res["adhesion.creep_slope"].tolist(), res["speed"].tolist()
+    ([1.0, 1.0, 2.0, 2.0], [10.0, 20.0, 10.0, 20.0])
+    """
+    grid = make_grid(scenario, speeds, vary)
+    if scheduler is not None:
+        from .distributed import sweep_distributed
+
+        return sweep_distributed(grid, outputs=outputs, k=k, chunk_size=chunk_size, scheduler=scheduler,
+                                 progress=progress, sink=sink)
+    engine = _Engine(scenario, tuple(dict.fromkeys(("M",) + tuple(outputs))), ())
+    bar = _Progress(len(grid), None if progress is None else bool(progress))
+    parts = []
+    try:
+        for start, stop in grid.chunks(chunk_size):
+            part = _evaluate_arrays(engine, grid.cases(start, stop), float(k))
+            if sink is None:
+                parts.append(part)
+            else:
+                sink(part)
+            bar.update(stop - start)
+    finally:
+        bar.close()
+    return StudyResult.concatenate(parts) if sink is None else None
+
+
+def make_grid(scenario, speeds=None, vary=None):
+    """The :class:`CaseGrid` of :func:`sweep`: the varied fields, then ``speed`` last."""
+    speeds = scenario.speeds if speeds is None else speeds
+    vary = {} if vary is None else dict(vary)
+    if "speed" in vary:
+        raise ParameterError("give the speeds [m/s] as `speeds`, not in `vary`")
+    return CaseGrid(scenario, tuple(vary.items()) + (("speed", speeds),))
+
+
+class CsvSink:
+    """A ``sink`` for :func:`sweep` that streams the chunks into one CSV file.
+
+    Examples
+    --------
+    >>> import io
+    >>> from railstoch import default_scenario
+    >>> buf = io.StringIO()
+    >>> sweep(default_scenario(), [10.0, 20.0], sink=CsvSink(buf))
+    >>> buf.getvalue().splitlines()[0].split(",")[:2]
+    ['speed [m/s]', 'sigma_M [N m]']
+    """
+
+    def __init__(self, file):
+        self.file = file
+        self.rows = 0
+
+    def __call__(self, result):
+        result.write_csv(self.file, header=self.rows == 0)
+        self.rows += len(result)
+
+
+__all__ += ["CsvSink", "evaluate_chunk", "make_grid"]
+del io
