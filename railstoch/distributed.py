@@ -57,9 +57,12 @@ def connect(scheduler="local", *, n_workers=None, processes=True):
     if isinstance(scheduler, distributed.Client):
         return scheduler, False
     if scheduler == "local":
+        # Worker processes listen on the loopback interface only, threads use in-process
+        # comms; the scheduler's HTTP routes (no dashboard) go to a free loopback port.
+        network = {"host": "127.0.0.1"} if processes else {}
         cluster = distributed.LocalCluster(
-            n_workers=n_workers, threads_per_worker=1, processes=processes,
-            host="127.0.0.1", dashboard_address=None,
+            n_workers=n_workers, threads_per_worker=1, processes=processes, dashboard_address=None,
+            scheduler_kwargs={"dashboard_address": "127.0.0.1:0", "dashboard": False}, **network,
         )
         client = distributed.Client(cluster)
         client._railstoch_cluster = cluster

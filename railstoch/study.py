@@ -325,9 +325,13 @@ class _Engine:
         for name in wanted:
             if name not in OUTPUT_UNITS:
                 raise SignalError(f"no output {name!r}; outputs are {', '.join(OUTPUT_UNITS)}")
-        # One exact build checks the signal contract (e.g. rigid contact needs `ddu`).
-        track_vehicle_system(scenario, scenario.speeds[0], outputs=wanted)
         self.a1, self.b1, self.track_outputs = _track_polynomials(scenario.irregularity)
+        if not self.hertz and "ddu" not in self.track_outputs or any(
+                y in ("u", "du", "ddu") and y not in self.track_outputs for y in wanted):
+            # The signal contract is broken (rigid contact needs `ddu`): the exact build
+            # raises the core's SignalError with its explanation.
+            track_vehicle_system(scenario, scenario.speeds[0], outputs=wanted)
+            raise SignalError(f"the track filter of {scenario.irregularity.name!r} lacks an output of {wanted}")
         self.track_poles = np.roots(self.a1[::-1])
         self.wanted = wanted
         self.vertical_wanted = [y for y in wanted if y in _batched.VERTICAL_OUTPUTS]
@@ -531,7 +535,22 @@ def evaluate(scenario, cases, *, outputs=("M",), k=3.0, derivative_outputs=()):
     return _evaluate_arrays(engine, arrays, float(k))
 
 
+#: Cases per vectorised pass [-]: about forty rows of this length are live at once, so
+#: 4096 keeps them in the level-2 cache (measured: 1.5x the rate of passes of 1e5 cases).
+BATCH = 4096
+
+
 def _evaluate_arrays(engine, arrays, k):
+    n = len(arrays["speed"])
+    if n <= BATCH:
+        return _evaluate_block(engine, arrays, k)
+    return StudyResult.concatenate(
+        _evaluate_block(engine, {name: a[start:start + BATCH] for name, a in arrays.items()}, k)
+        for start in range(0, n, BATCH)
+    )
+
+
+def _evaluate_block(engine, arrays, k):
     scenario = engine.scenario
     n = len(arrays["speed"])
     variances, stable, trusted, (v, vert, drive) = engine.run(arrays, k)

@@ -1,0 +1,157 @@
+"""Speed of the batched study engine against baselines measured in the same run.
+
+    python benchmarks/bench_study.py            # (a), (b) and (c)
+    python benchmarks/bench_study.py --quick    # smaller sizes, for a smoke run
+
+(a) A 1000-speed sweep of the default scenario: the hand-written python-control loop
+    (build the three blocks, ``ct.interconnect``, ``ct.lyap`` per speed) against one
+    :func:`railstoch.evaluate` call. Goal: >= 100x faster per speed.
+(b) 1e5 random parameter sets (speed, track stiffness, creep slope, motor slope, sprung
+    mass, adhesion coefficient), rigid (9 states) and Hertz contact (11 states), on one
+    core. Goal: >= 3e5 evaluations per second.
+(c) 1e6 cases (a grid) on a Dask LocalCluster against the local batched run.
+
+Timings are the best of a few repetitions (``time.perf_counter``); the numbers depend
+on the machine, the ratios much less.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import time
+
+import control as ct
+import numpy as np
+
+import railstoch as rs
+from railstoch.drive import drive_model
+from railstoch.vertical import vertical_model
+
+
+def best_of(fn, repeat):
+    best = np.inf
+    result = None
+    for _ in range(repeat):
+        t = time.perf_counter()
+        result = fn()
+        best = min(best, time.perf_counter() - t)
+    return best, result
+
+
+def python_control_loop(scenario, speeds):
+    """σ_M per speed the straightforward way: three blocks, interconnect, lyap."""
+    out = []
+    for v in speeds:
+        track = scenario.irregularity.shaping_filter(v, name="track")
+        vert = vertical_model(scenario.vehicle, scenario.track)
+        drive = drive_model(scenario.drive, scenario.adhesion, scenario.vehicle.wheel_radius)
+        sys = ct.interconnect([track, vert, drive], inplist=["w"], outlist=["M"], inputs=["w"], outputs=["M"],
+                              ignore_outputs=[o for o in ("z", "z_k", "z_p", "dz", "dz_k", "dz_p",
+                                                          "M_total", "F_k", "omega", "omega_k", "twist")])
+        a, b, c = np.asarray(sys.A), np.asarray(sys.B), np.asarray(sys.C)
+        p = ct.lyap(a, b @ b.T, method="scipy")
+        out.append(float(np.sqrt(c @ p @ c.T)[0, 0]))
+    return np.array(out)
+
+
+def bench_speed_sweep(n_speeds, repeat):
+    sc = rs.default_scenario()
+    speeds = np.linspace(1.0, 100.0, n_speeds)
+    t_loop, loop = best_of(lambda: python_control_loop(sc, speeds), 1)
+    t_batch, res = best_of(lambda: rs.evaluate(sc, {"speed": speeds}), repeat)
+    dev = np.max(np.abs(res["sigma_M"] / loop - 1))
+    print(f"(a) {n_speeds}-speed sweep, default scenario ({sc.irregularity.name}, rigid contact, 9 states)")
+    print(f"    python-control loop : {t_loop:9.4f} s  ({t_loop / n_speeds * 1e3:8.3f} ms per speed)")
+    print(f"    batched evaluate    : {t_batch:9.4f} s  ({t_batch / n_speeds * 1e6:8.3f} µs per speed)")
+    print(f"    speed-up per speed  : {t_loop / t_batch:9.1f} x   (goal >= 100 x)")
+    print(f"    max |σ_M batched / σ_M loop - 1| = {dev:.2e}")
+
+
+def random_cases(rng, n, hertz):
+    cases = {
+        "speed": rng.uniform(5.0, 70.0, n),
+        "track.stiffness": rng.uniform(5e7, 2e8, n),
+        "adhesion.creep_slope": rng.uniform(0.5, 5.0, n),
+        "drive.motor_torque_slope": rng.uniform(-5000.0, 0.0, n),
+        "vehicle.sprung_mass": rng.uniform(1.6e4, 2.2e4, n),
+        "adhesion.adhesion_coefficient": rng.uniform(0.1, 0.35, n),
+    }
+    if hertz:
+        cases["track.contact_stiffness"] = rng.uniform(1e9, 2e9, n)
+    return cases
+
+
+def bench_parameter_sets(n, repeat):
+    rng = np.random.default_rng(2026)
+    print(f"(b) {n} random parameter sets, one core (σ_M, M0, d per case)")
+    for hertz in (False, True):
+        sc = rs.default_scenario()
+        if hertz:
+            t = sc.track
+            sc = sc.replace(track=rs.Track(t.mass, t.stiffness, t.damping, 1.4e9))
+        states = rs.track_vehicle_system(sc, 10.0).nstates
+        cases = random_cases(rng, n, hertz)
+        elapsed, res = best_of(lambda: rs.evaluate(sc, cases), repeat)
+        routes = dict(zip(*np.unique(res["route"], return_counts=True)))
+        unstable = int(np.count_nonzero(~res["stable"]))
+        print(f"    {'Hertz' if hertz else 'rigid'} contact, {states} states: {elapsed:7.3f} s, "
+              f"{n / elapsed:12.4g} evaluations/s (goal >= 3e5); routes {routes}, unstable {unstable}")
+
+
+def bench_dask(n_cases, n_workers, chunk_size):
+    try:
+        import distributed  # noqa: F401
+    except ImportError:
+        print("(c) skipped: dask[distributed] is not installed (pip install 'railstoch[dask]')")
+        return
+    from railstoch.distributed import _close, connect, sweep_distributed
+    from railstoch.study import make_grid
+
+    sc = rs.default_scenario()
+    n_speeds = 1000
+    n_stiff = max(n_cases // (n_speeds * 10), 1)
+    vary = {"track.stiffness": np.linspace(5e7, 2e8, n_stiff), "adhesion.creep_slope": np.linspace(0.5, 5.0, 10)}
+    speeds = np.linspace(1.0, 100.0, n_speeds)
+    grid = make_grid(sc, speeds, vary)
+    n = len(grid)
+    print(f"(c) {n} cases on Dask (LocalCluster, {n_workers} worker processes × 1 thread, chunks of {chunk_size}; "
+          f"{os.cpu_count()} cores)")
+    t = time.perf_counter()
+    local = rs.sweep(sc, speeds, vary, chunk_size=chunk_size)
+    t_local = time.perf_counter() - t
+    t = time.perf_counter()
+    client, _ = connect("local", n_workers=n_workers, processes=True)
+    t_start = time.perf_counter() - t
+    try:
+        sweep_distributed(grid, chunk_size=chunk_size, scheduler=client)  # warm the workers' imports
+        t = time.perf_counter()
+        remote = sweep_distributed(grid, chunk_size=chunk_size, scheduler=client)
+        t_dask = time.perf_counter() - t
+    finally:
+        _close(client)
+    same = all(np.array_equal(local[k], remote[k], equal_nan=local[k].dtype.kind == "f") for k in local.columns)
+    print(f"    local batched run   : {t_local:8.3f} s  ({n / t_local:10.4g} cases/s)")
+    print(f"    cluster start-up    : {t_start:8.3f} s  (once per session)")
+    print(f"    Dask run            : {t_dask:8.3f} s  ({n / t_dask:10.4g} cases/s)")
+    print(f"    Dask / local        : {t_dask / t_local:8.3f}   (start-up included: {(t_dask + t_start) / t_local:.3f})")
+    print(f"    results identical to the local run: {same}")
+
+
+def main():
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--quick", action="store_true", help="smaller sizes")
+    parser.add_argument("--workers", type=int, default=2, help="Dask worker processes for (c)")
+    args = parser.parse_args()
+    if args.quick:
+        bench_speed_sweep(100, 3)
+        bench_parameter_sets(10_000, 3)
+        bench_dask(100_000, args.workers, 25_000)
+    else:
+        bench_speed_sweep(1000, 5)
+        bench_parameter_sets(100_000, 5)
+        bench_dask(1_000_000, args.workers, 100_000)
+
+
+if __name__ == "__main__":
+    main()
