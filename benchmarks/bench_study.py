@@ -61,11 +61,15 @@ def bench_speed_sweep(n_speeds, repeat):
     t_loop, loop = best_of(lambda: python_control_loop(sc, speeds), 1)
     t_batch, res = best_of(lambda: rs.evaluate(sc, {"speed": speeds}), repeat)
     dev = np.max(np.abs(res["sigma_M"] / loop - 1))
+    sample = np.arange(0, n_speeds, max(n_speeds // 20, 1))
+    core = np.array([rs.covariance(rs.track_vehicle_system(sc, speeds[i], outputs=["M"])).std("M") for i in sample])
+    dev_core = np.max(np.abs(res["sigma_M"][sample] / core - 1))
     print(f"(a) {n_speeds}-speed sweep, default scenario ({sc.irregularity.name}, rigid contact, 9 states)")
     print(f"    python-control loop : {t_loop:9.4f} s  ({t_loop / n_speeds * 1e3:8.3f} ms per speed)")
     print(f"    batched evaluate    : {t_batch:9.4f} s  ({t_batch / n_speeds * 1e6:8.3f} µs per speed)")
     print(f"    speed-up per speed  : {t_loop / t_batch:9.1f} x   (goal >= 100 x)")
-    print(f"    max |σ_M batched / σ_M loop - 1| = {dev:.2e}")
+    print(f"    max |σ_M batched / σ_M loop - 1| = {dev:.2e} (the loop's unscaled lyap loses digits at low speed)")
+    print(f"    max |σ_M batched / σ_M covariance() - 1| = {dev_core:.2e} ({len(sample)} speeds)")
 
 
 def random_cases(rng, n, hertz):

@@ -35,7 +35,6 @@ from __future__ import annotations
 
 import csv
 import dataclasses
-import io
 import math
 import sys
 from collections.abc import Mapping
@@ -52,9 +51,12 @@ from .system import track_vehicle_system
 __all__ = [
     "OUTPUT_UNITS",
     "CaseGrid",
+    "CsvSink",
     "StudyResult",
     "case_scenario",
     "evaluate",
+    "evaluate_chunk",
+    "make_grid",
     "study_fields",
     "sweep",
 ]
@@ -349,7 +351,7 @@ class _Engine:
                 p[name] = np.full(n, float(value))
         return p
 
-    def run(self, cases, k):
+    def run(self, cases):
         n = len(cases["speed"])
         p = self.parameters(cases, n)
         v = cases["speed"]
@@ -553,7 +555,7 @@ def _evaluate_arrays(engine, arrays, k):
 def _evaluate_block(engine, arrays, k):
     scenario = engine.scenario
     n = len(arrays["speed"])
-    variances, stable, trusted, (v, vert, drive) = engine.run(arrays, k)
+    variances, stable, trusted, (v, vert, drive) = engine.run(arrays)
     route = np.full(n, "fast", dtype="<U5")
     # Unstable by Routh: confirm with the eigenvalues, with the core solver's margin.
     unstable_idx = np.flatnonzero(~stable)
@@ -790,6 +792,3 @@ class CsvSink:
         result.write_csv(self.file, header=self.rows == 0)
         self.rows += len(result)
 
-
-__all__ += ["CsvSink", "evaluate_chunk", "make_grid"]
-del io

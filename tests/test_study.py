@@ -50,13 +50,18 @@ def random_case(rng, hertz):
     return case
 
 
-SPECTRA = ("german-high", "german-low", "fra-2", "fra-5")
+SPECTRA = ("german-high", "german-low", "fra-2", "fra-5", "custom")
+
+#: A spectrum with a numerator zero and three pole pairs (a filter with b(s) of degree 1).
+CUSTOM = rs.RationalSpectrum([1e-7, 4e-7], [1e-3, 0.2, 1.5, 1.0], name="custom")
 
 
 def scenario_with_spectrum(name, hertz):
-    sc = rs.default_scenario().replace(
-        irregularity=rs.get_spectrum(name, longest_wavelength=300.0 if name.startswith("fra") else None)
-    )
+    if name == "custom":
+        spectrum = CUSTOM
+    else:
+        spectrum = rs.get_spectrum(name, longest_wavelength=300.0 if name.startswith("fra") else None)
+    sc = rs.default_scenario().replace(irregularity=spectrum)
     return with_hertz(sc) if hertz else sc
 
 
@@ -421,3 +426,20 @@ def test_cli_sweep_user_errors_are_one_line_and_write_nothing(tmp_path, capsys, 
     assert status == 2 and stdout == ""
     assert stderr.count("\n") == 1 and message in stderr
     assert list(tmp_path.iterdir()) == []
+
+
+def test_progress_bar_only_on_a_terminal():
+    import io
+
+    class Terminal(io.StringIO):
+        def isatty(self):
+            return True
+
+    quiet, tty = io.StringIO(), Terminal()
+    for stream in (quiet, tty):
+        bar = study._Progress(10, stream=stream)
+        bar.update(4)
+        bar.update(6)
+        bar.close()
+    assert quiet.getvalue() == ""
+    assert tty.getvalue().endswith("10/10 cases\n")
