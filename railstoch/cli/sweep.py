@@ -173,6 +173,9 @@ def run(args):
     if not parent.is_dir():
         raise ParameterError(f"--out: the directory {parent} does not exist")
     tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", dir=parent))
+    umask = os.umask(0)
+    os.umask(umask)
+    os.chmod(tmp, 0o777 & ~umask)  # mkdtemp makes it private; DIR gets the usual permissions
     try:
         plot_data = _PlotData(grid)
         with open(tmp / "sweep.csv", "w", encoding="utf-8", newline="") as fh:
