@@ -22,6 +22,9 @@ from .study import CaseGrid, StudyResult, _Progress, evaluate_chunk
 
 __all__ = ["connect", "sweep_distributed"]
 
+#: Seconds to wait for a remote scheduler before giving up [s].
+CONNECT_TIMEOUT = 10
+
 
 def _import_distributed():
     try:
@@ -68,7 +71,7 @@ def connect(scheduler="local", *, n_workers=None, processes=True):
         client._railstoch_cluster = cluster
         return client, True
     if isinstance(scheduler, str):
-        return distributed.Client(scheduler), True
+        return distributed.Client(scheduler, timeout=CONNECT_TIMEOUT), True
     raise ParameterError(f"`scheduler` must be 'local', an address or a distributed.Client, got {scheduler!r}")
 
 

@@ -443,3 +443,37 @@ def test_progress_bar_only_on_a_terminal():
         bar.close()
     assert quiet.getvalue() == ""
     assert tty.getvalue().endswith("10/10 cases\n")
+
+
+def typical_case(rng, hertz):
+    """A case drawn over the typical ranges of the domain notes (docs/scenario.md)."""
+    case = {
+        "speed": rng.uniform(5.0, 70.0),
+        "vehicle.sprung_mass": rng.uniform(1.7e4, 2.0e4),
+        "vehicle.wheelset_mass": rng.uniform(1.8e3, 2.5e3),
+        "vehicle.suspension_stiffness": rng.uniform(2e6, 5e6),
+        "vehicle.suspension_damping": rng.uniform(3e4, 6e4),
+        "track.mass": rng.uniform(100.0, 300.0),
+        "track.stiffness": rng.uniform(5e7, 1.6e8),
+        "track.damping": rng.uniform(5e4, 1e5),
+        "drive.shaft_stiffness": rng.uniform(1e6, 5e6),
+        "drive.motor_torque_slope": rng.uniform(-5000.0, 0.0),
+        "adhesion.creep_slope": rng.uniform(0.5, 5.0),
+    }
+    if hertz:
+        case["track.contact_stiffness"] = rng.uniform(1e9, 2e9)
+    return case
+
+
+@pytest.mark.parametrize("hertz", [False, True])
+def test_typical_random_cases_equal_the_core_solver(hertz):
+    rng = np.random.default_rng(20 + hertz)
+    base = scenario_with_spectrum("german-low", hertz)
+    cases = [typical_case(rng, hertz) for _ in range(8)]
+    res = rs.evaluate(base, {k: [c[k] for c in cases] for k in cases[0]}, outputs=ALL_OUTPUTS)
+    for i, case in enumerate(cases):
+        cov = rs.covariance(rs.track_vehicle_system(rs.case_scenario(base, case), case["speed"]))
+        for y in cov.outputs:
+            # The promised 1e-9; over these ranges the two differ by at most 3.5e-11
+            # (Hertz) and 5e-13 (rigid), measured on 120 cases of four spectra.
+            assert res[f"sigma_{y}"][i] == pytest.approx(cov.std(y), rel=1e-9), (case, y)
