@@ -419,7 +419,7 @@ class _Engine:
             both_inf = np.isinf(first) & np.isinf(second)
             with np.errstate(invalid="ignore"):
                 close = np.abs(first - second) <= CONSISTENCY_RTOL * np.abs(first)
-            trusted &= both_inf | close
+            trusted &= (both_inf | close) & ~(first < 0)  # a negative variance is rounding gone wrong
         return variances[0], stable, trusted, (v, vert, drive)
 
     def max_real_eigenvalue(self, v, vert, drive, index):
