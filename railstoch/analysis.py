@@ -7,8 +7,8 @@ import math
 
 import numpy as np
 
-from ._errors import StabilityError
-from .covariance import check_stability, upcrossing_rate
+from ._errors import ParameterError, StabilityError
+from .covariance import check_stability, covariance, upcrossing_rate
 from .loads import dynamic_factor, exceedance_probability
 from .system import track_vehicle_system
 
@@ -57,12 +57,8 @@ class SpeedResult:
         }
 
 
-def analyze(scenario, speeds=None, *, k=3.0):
-    """Lyapunov analysis of a scenario at each speed.
-
-    The speeds are evaluated together by the batched engine of :mod:`railstoch.study`
-    (the same variances as :func:`~railstoch.covariance` on
-    :func:`~railstoch.track_vehicle_system`, see ``docs/studies.md``).
+def analyze(scenario, speeds=None, *, k=3.0, method="lyapunov"):
+    """σ of the shaft torque, mean torque and dynamic factor of a scenario at each speed.
 
     Parameters
     ----------
@@ -71,6 +67,12 @@ def analyze(scenario, speeds=None, *, k=3.0):
         Running speeds [m/s]; the scenario's own by default.
     k : float
         Level of the dynamic factor in standard deviations [-] (3 in eq. 30).
+    method : {"lyapunov", "batched"}
+        ``"lyapunov"`` solves the Lyapunov equation of the interconnected system
+        (:func:`~railstoch.track_vehicle_system`, :func:`~railstoch.covariance`) at
+        each speed. ``"batched"`` evaluates all speeds at once with the study engine
+        of :mod:`railstoch.study` (transfer polynomials of the cascade; the same
+        variances to about 1e-11, see ``docs/studies.md``): use it for long sweeps.
 
     Returns
     -------
@@ -79,7 +81,7 @@ def analyze(scenario, speeds=None, *, k=3.0):
     Raises
     ------
     StabilityError
-        If the system is not asymptotically stable.
+        If the system is not asymptotically stable, naming the eigenvalues.
 
     Examples
     --------
@@ -89,10 +91,43 @@ def analyze(scenario, speeds=None, *, k=3.0):
     inf
     >>> bool(1.0 < r.dynamic_factor < 2.0)
     True
+    >>> [b] = analyze(default_scenario(), [20.0], method="batched")
+    >>> bool(abs(b.sigma_shaft_torque / r.sigma_shaft_torque - 1) < 1e-9)
+    True
     """
     speeds = scenario.speeds if speeds is None else tuple(speeds)
-    if not speeds:
-        return []
+    if method == "lyapunov":
+        rows = [_lyapunov_row(scenario, v) for v in speeds]
+    elif method == "batched":
+        rows = _batched_rows(scenario, speeds, k) if speeds else []
+    else:
+        raise ParameterError(f"`method` must be 'lyapunov' or 'batched', got {method!r}")
+    m0 = scenario.mean_shaft_torque
+    return [
+        SpeedResult(
+            speed=float(v),
+            sigma_shaft_torque=sigma_m,
+            mean_shaft_torque=m0,
+            dynamic_factor=dynamic_factor(sigma_m, m0, k),
+            sigma_wheel_force=sigma_t,
+            sigma_tractive_force=sigma_f,
+            sigma_unevenness=sigma_u,
+            exceedance_probability=exceedance_probability(k),
+            upcrossing_rate=upcrossing_rate(sigma_m, sigma_rate, k),
+            k=float(k),
+        )
+        for v, (sigma_m, sigma_t, sigma_f, sigma_u, sigma_rate) in zip(speeds, rows)
+    ]
+
+
+def _lyapunov_row(scenario, speed):
+    """(σ_M, σ_T, σ_Fk, σ_u, σ_Ṁ) at one speed from the Lyapunov equation."""
+    cov = covariance(track_vehicle_system(scenario, speed, outputs=["M", "T", "F_k", "u"]))
+    return cov.std("M"), cov.std("T"), cov.std("F_k"), cov.std("u"), cov.derivative_std("M")
+
+
+def _batched_rows(scenario, speeds, k):
+    """The same rows for all speeds at once, from the batched study engine."""
     from .study import evaluate
 
     study = evaluate(scenario, {"speed": speeds}, outputs=("M", "T", "F_k", "u"), k=k,
@@ -106,22 +141,5 @@ def analyze(scenario, speeds=None, *, k=3.0):
             f"the system at speed {v:g} [m/s] is not asymptotically stable: max Re λ = "
             f"{study['max_real_eigenvalue'][unstable[0]]:.6g} [1/s]"
         )
-    m0 = scenario.mean_shaft_torque
-    results = []
-    for i, v in enumerate(speeds):
-        sigma_m = float(study["sigma_M"][i])
-        results.append(
-            SpeedResult(
-                speed=float(v),
-                sigma_shaft_torque=sigma_m,
-                mean_shaft_torque=m0,
-                dynamic_factor=dynamic_factor(sigma_m, m0, k),
-                sigma_wheel_force=float(study["sigma_T"][i]),
-                sigma_tractive_force=float(study["sigma_F_k"][i]),
-                sigma_unevenness=float(study["sigma_u"][i]),
-                exceedance_probability=exceedance_probability(k),
-                upcrossing_rate=upcrossing_rate(sigma_m, float(study["sigma_rate_M"][i]), k),
-                k=float(k),
-            )
-        )
-    return results
+    columns = ("sigma_M", "sigma_T", "sigma_F_k", "sigma_u", "sigma_rate_M")
+    return [tuple(float(study[c][i]) for c in columns) for i in range(len(speeds))]

@@ -263,8 +263,8 @@ def test_adhesion_coefficient_changes_mean_torque_and_dynamic_factor():
     np.testing.assert_allclose(res["mean_shaft_torque"], r * mu * t0, rtol=1e-15)  # M0 = r μ0 T0
     for i, m in enumerate(mu):
         one = rs.case_scenario(sc, {"adhesion.adhesion_coefficient": m})
-        [expected] = rs.analyze(one, [30.0])
-        # analyze() runs the same engine: identical floating-point operations.
+        [expected] = rs.analyze(one, [30.0], method="batched")
+        # analyze(method="batched") runs the same engine: identical floating-point operations.
         assert res["dynamic_factor"][i] == pytest.approx(expected.dynamic_factor, rel=1e-15)
         assert res["sigma_M"][i] == expected.sigma_shaft_torque
 
@@ -297,16 +297,17 @@ def test_unstable_cases_are_reported_per_case_with_their_eigenvalue():
     assert np.isnan(res["max_real_eigenvalue"][[0, 3]]).all()
 
 
-def test_analyze_raises_stability_error_like_the_core_solver():
+@pytest.mark.parametrize("method", ["lyapunov", "batched"])
+def test_analyze_raises_stability_error_like_the_core_solver(method):
     sc = rs.case_scenario(rs.default_scenario(), {"drive.motor_torque_slope": 5e4})
     with pytest.raises(rs.StabilityError, match=r"unstable.*\[1/s\]"):
-        rs.analyze(sc, [10.0, 20.0])
+        rs.analyze(sc, [10.0, 20.0], method=method)
 
 
-def test_analyze_equals_the_per_speed_core_solution():
+def test_analyze_batched_equals_the_per_speed_core_solution():
     sc = with_hertz(rs.default_scenario())
     speeds = [5.0, 20.0, 50.0]
-    for r in rs.analyze(sc, speeds):
+    for r in rs.analyze(sc, speeds, method="batched"):
         cov = rs.covariance(rs.track_vehicle_system(sc, r.speed, outputs=["u", "T", "M", "F_k"]))
         # Core solver accurate to < 1e-10 at these parameters (see test above).
         assert r.sigma_shaft_torque == pytest.approx(cov.std("M"), rel=1e-9)
