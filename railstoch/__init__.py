@@ -37,8 +37,19 @@ from .parameters import (
     operating_angular_velocity,
     operating_creep,
 )
+from .profiles import TrackProfile, filtered_profile, harmonic_profile
 from .scenario import Scenario, default_scenario, load_scenario, parse_scenario
 from .spectra import RationalSpectrum, fra_spectrum, german_spectrum, get_spectrum, spectrum_names
+from .simulation import (
+    DiscreteNoiseModel,
+    Realisation,
+    default_time_step,
+    discretize,
+    iter_simulate,
+    plot_realisation,
+    profile_response,
+    simulate,
+)
 from .study import CaseGrid, StudyResult, case_scenario, evaluate, study_fields, sweep
 from .system import connect_blocks, track_vehicle_system
 from .vertical import vertical_mechanics, vertical_model
@@ -49,6 +60,7 @@ __all__ = [
     "Adhesion",
     "CaseGrid",
     "CovarianceResult",
+    "DiscreteNoiseModel",
     "Drive",
     "MechanicalModel",
     "OutputEquation",
@@ -56,6 +68,7 @@ __all__ = [
     "RESULT_UNITS",
     "RailstochError",
     "RationalSpectrum",
+    "Realisation",
     "Scenario",
     "ScenarioError",
     "SignalError",
@@ -64,6 +77,7 @@ __all__ = [
     "StabilityError",
     "StudyResult",
     "Track",
+    "TrackProfile",
     "Vehicle",
     "adhesion_coefficient_from_tractive_effort",
     "analyze",
@@ -72,15 +86,20 @@ __all__ = [
     "connect_blocks",
     "covariance",
     "default_scenario",
+    "default_time_step",
+    "discretize",
     "drive_mechanics",
     "drive_model",
     "dynamic_factor",
     "evaluate",
     "exceedance_probability",
+    "filtered_profile",
     "fra_spectrum",
     "frequency_response",
     "german_spectrum",
     "get_spectrum",
+    "harmonic_profile",
+    "iter_simulate",
     "load_scenario",
     "mean_shaft_torque",
     "operating_angular_velocity",
@@ -89,7 +108,10 @@ __all__ = [
     "output_variance_by_quadrature",
     "paper_psd",
     "parse_scenario",
+    "plot_realisation",
+    "profile_response",
     "quadrature_breakpoints",
+    "simulate",
     "spectrum_names",
     "study_fields",
     "sweep",

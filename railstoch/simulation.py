@@ -519,10 +519,12 @@ def _steps(duration, dt, n_steps):
     if n_steps is None:
         duration = positive("duration", duration, "s")
         n_steps = int(round(duration / dt))
-    if isinstance(n_steps, bool) or not isinstance(n_steps, (int, np.integer)) or n_steps < 1:
-        raise ParameterError(f"`n_steps` must be an integer >= 1 [-], got {n_steps!r}")
-    if n_steps < 2:
-        raise ParameterError(f"the record must hold at least 2 steps; `duration` / `dt` = {n_steps}")
+        if n_steps < 2:
+            raise ParameterError(
+                f"the record must hold at least 2 steps: `duration` = {duration} [s] with `dt` = {dt:.6g} [s]"
+            )
+    if isinstance(n_steps, bool) or not isinstance(n_steps, (int, np.integer)) or n_steps < 2:
+        raise ParameterError(f"`n_steps` must be an integer >= 2 [-] (at least 2 steps), got {n_steps!r}")
     return int(n_steps)
 
 
@@ -697,15 +699,15 @@ def profile_response(scenario, speed, height, spacing, *, outputs=("M",), vertic
 
     Examples
     --------
-    A long sinusoidal wave of 20 m wavelength at 20 m/s (1 Hz) passes through the
-    suspension almost unchanged:
+    A long sinusoidal wave of 20 m wavelength at 20 m/s (1 Hz) reaches the wheelset
+    almost unchanged (1.4 % amplification by the track support):
 
     >>> import railstoch as rs
     >>> x = np.arange(0, 400.0, 0.05)
     >>> rec = profile_response(rs.default_scenario(), 20.0, 1e-3 * np.sin(2 * np.pi * x / 20), 0.05,
     ...                        outputs=["u", "z_k"])
-    >>> bool(abs(rec["z_k"][4000:].max() / 1e-3 - 1) < 0.01)
-    True
+    >>> round(float(rec["z_k"][4000:].max()) * 1e3, 3)
+    1.014
     """
     from .drive import drive_model
     from .vertical import vertical_model
@@ -730,8 +732,10 @@ def profile_response(scenario, speed, height, spacing, *, outputs=("M",), vertic
         if name != "u" and name not in produced:
             raise SignalError(f"no block produces the requested output {name!r}; available: u, {', '.join(produced)}")
     model_outputs = [name for name in outputs if name != "u"] or [produced[0]]
-    system = ct.interconnect([vertical, drive], inplist=inputs, inputs=inputs,
-                             outlist=model_outputs, outputs=model_outputs, name="vehicle")
+    consumed = set(vertical.input_labels) | set(drive.input_labels)
+    unused = [name for name in produced if name not in consumed and name not in model_outputs]
+    system = ct.interconnect([vertical, drive], inplist=inputs, inputs=inputs, outlist=model_outputs,
+                             outputs=model_outputs, ignore_outputs=unused or None, name="vehicle")
     check_stability(system)
     a = np.asarray(system.A, float)
     b = np.asarray(system.B, float)
