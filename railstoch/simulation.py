@@ -775,7 +775,7 @@ def profile_response(scenario, speed, height, spacing, *, outputs=("M",), vertic
 
 
 def plot_realisation(time, fluctuation, mean, sigma, *, k=3.0, quantity="M", unit="N m",
-                     title=None, envelope_points=4000, histogram=None):
+                     title=None, envelope_points=4000, histogram=None, envelope=None):
     r"""Fig. 7: :math:`M_0 + \tilde M(t)` against time and its histogram.
 
     The histogram (probability density) is drawn beside the time history on the
@@ -800,7 +800,11 @@ def plot_realisation(time, fluctuation, mean, sigma, *, k=3.0, quantity="M", uni
     envelope_points : int
         Long records are drawn as a min/max envelope over this many bins.
     histogram : tuple (edges, density), optional
-        A precomputed histogram (for streamed records); by default from the data.
+        A precomputed histogram of the fluctuation (for streamed records); by
+        default from the data.
+    envelope : tuple (t, low, high), optional
+        A precomputed min/max envelope of the fluctuation (for streamed records),
+        drawn instead of ``time``, ``fluctuation`` (which may then be empty).
 
     Returns
     -------
@@ -817,20 +821,25 @@ def plot_realisation(time, fluctuation, mean, sigma, *, k=3.0, quantity="M", uni
     """
     from matplotlib.figure import Figure
 
-    t = np.asarray(time, float)
-    y = mean + np.asarray(fluctuation, float)
+    label = f"{quantity}0 + {quantity}̃(t)"
+    if envelope is None:
+        t = np.asarray(time, float)
+        y = mean + np.asarray(fluctuation, float)
+        if t.size > 2 * envelope_points:
+            bins = np.array_split(np.arange(t.size), envelope_points)
+            envelope = (np.array([t[i[0]] for i in bins]), np.array([y[i].min() for i in bins]) - mean,
+                        np.array([y[i].max() for i in bins]) - mean)
     fig = Figure(figsize=(10, 4.2), layout="constrained")
     grid = fig.add_gridspec(1, 2, width_ratios=(4, 1))
     ax = fig.add_subplot(grid[0])
     axh = fig.add_subplot(grid[1], sharey=ax)
-    if t.size > 2 * envelope_points:
-        bins = np.array_split(np.arange(t.size), envelope_points)
-        tc = np.array([t[i[0]] for i in bins])
-        lo = np.array([y[i].min() for i in bins])
-        hi = np.array([y[i].max() for i in bins])
-        ax.fill_between(tc, lo, hi, color="C0", linewidth=0, label=f"{quantity}0 + {quantity}̃(t) (min/max per bin)")
+    if envelope is not None:
+        t, lo, hi = (np.asarray(part, float) for part in envelope)
+        lo, hi = mean + lo, mean + hi
+        y = np.concatenate([lo, hi])
+        ax.fill_between(t, lo, hi, color="C0", linewidth=0, label=f"{label}, min/max per {t[1] - t[0]:.3g} [s]")
     else:
-        ax.plot(t, y, color="C0", linewidth=0.6, label=f"{quantity}0 + {quantity}̃(t)")
+        ax.plot(t, y, color="C0", linewidth=0.6, label=label)
     level = mean + k * sigma
     for axis in (ax, axh):
         axis.axhline(mean, color="k", linewidth=0.8)
@@ -842,6 +851,8 @@ def plot_realisation(time, fluctuation, mean, sigma, *, k=3.0, quantity="M", uni
     ax.set_xlim(t[0], t[-1])
     ax.legend(loc="lower right", fontsize="small")
     if histogram is None:
+        if envelope is not None:
+            raise SignalError("plot_realisation needs `histogram` when drawing a precomputed `envelope`")
         density, edges = np.histogram(y, bins=60, density=True)
     else:
         edges, density = histogram

@@ -383,3 +383,79 @@ def test_fig7_plot_marks_mean_and_three_sigma_level(tmp_path):
     path = tmp_path / "fig7.png"
     fig.savefig(path, dpi=60)
     assert path.stat().st_size > 5000  # not a blank canvas (a blank 600×252 PNG is ~2 kB)
+
+
+# -- command line -------------------------------------------------------------------------------
+
+
+def _cli(args):
+    from railstoch.cli import main
+
+    return main(["simulate", *args])
+
+
+def test_cli_simulate_writes_the_csv_the_json_and_the_fig7_png(tmp_path, capsys):
+    out = tmp_path / "run"
+    assert _cli(["--speed", "30", "--duration", "3", "--seed", "5", "--out", str(out)]) == 0
+    captured = capsys.readouterr()
+    assert captured.err == ""  # no progress bar when stdout is not a terminal
+    assert "σ_M: Lyapunov" in captured.out
+    csv = out / "realisation.csv"
+    assert csv.read_text().splitlines()[0] == "time_s,u_m,T_N,M_Nm"
+    data = np.loadtxt(csv, delimiter=",", skiprows=1)
+    info = __import__("json").loads((out / "realisation.json").read_text())
+    assert data.shape == (info["n_steps"], 4)
+    assert info["seed"] == 5 and info["columns"]["T_N"]["sampling"] == "step mean"
+    assert info["lyapunov_sigma"]["T"] is None
+    # the CSV is the library's record for the same seed, step and length (9 digits written)
+    sys = rs.track_vehicle_system(rs.default_scenario(), 30.0, outputs=["u", "T", "M"])
+    rec = rs.simulate(sys, dt=info["dt_s"], n_steps=info["n_steps"], rng=5)
+    assert np.allclose(data[:, 1:], rec.values, rtol=1e-8, atol=0)
+    assert np.allclose(data[:, 0], rec.time, rtol=1e-8, atol=1e-15)
+    assert (out / "realisation.png").stat().st_size > 20_000  # a drawn figure, not a blank canvas
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["run"]  # no temporary directory left
+
+
+def test_cli_simulate_with_hertz_contact_records_point_values_of_the_wheel_force(tmp_path, capsys):
+    from railstoch.scenario import DEFAULT_SCENARIO_TOML
+
+    scenario = tmp_path / "hertz.toml"
+    scenario.write_text(DEFAULT_SCENARIO_TOML.replace("# contact_stiffness = 1.4e9", "contact_stiffness = 1.4e9"))
+    out = tmp_path / "out"
+    assert _cli([str(scenario), "--speed", "20", "--duration", "0.5", "--dt", "1e-4", "--seed", "1",
+                 "--out", str(out)]) == 0
+    info = __import__("json").loads((out / "realisation.json").read_text())
+    assert info["contact"] == "hertz" and info["columns"]["T_N"]["sampling"] == "point"
+    assert info["lyapunov_sigma"]["T"] == pytest.approx(info["record_sigma"]["T"], rel=1e-10)
+    assert info["n_steps"] == 5000
+
+
+@pytest.mark.parametrize(
+    "args, message",
+    [
+        (["--speed", "-3", "--duration", "1"], r"`speed` must be > 0 \[m/s\]"),
+        (["--speed", "30", "--duration", "1e-6"], r"fewer than 2 steps"),
+        (["--speed", "30", "--duration", "1", "--dt", "0"], r"`dt` must be > 0 \[s\]"),
+        (["--speed", "30", "--duration", "1e9"], r"at most"),
+        (["--speed", "30", "--duration", "1", "--seed", "-1"], r"`seed` must be"),
+        (["--speed", "fast", "--duration", "1"], r"invalid float value"),
+        (["--duration", "1"], r"--speed"),
+    ],
+)
+def test_cli_simulate_user_errors_exit_2_with_one_line_and_write_nothing(tmp_path, capsys, args, message):
+    out = tmp_path / "out"
+    assert _cli([*args, "--out", str(out)]) == 2
+    captured = capsys.readouterr()
+    assert captured.out == ""
+    lines = captured.err.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("railstoch: error:")
+    assert __import__("re").search(message, lines[0]), lines[0]
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_cli_simulate_refuses_an_output_path_that_is_a_file(tmp_path, capsys):
+    target = tmp_path / "taken"
+    target.write_text("keep me")
+    assert _cli(["--speed", "30", "--duration", "1", "--out", str(target)]) == 2
+    assert "not a directory" in capsys.readouterr().err
+    assert target.read_text() == "keep me"

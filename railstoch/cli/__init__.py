@@ -17,7 +17,7 @@ from .._errors import RailstochError
 __all__ = ["main", "UsageError"]
 
 #: Modules of this package that define a command, in the order of ``--help``.
-COMMANDS = ("analyze", "sweep")
+COMMANDS = ("analyze", "sweep", "simulate")
 
 
 class UsageError(RailstochError):

@@ -1,0 +1,210 @@
+"""``railstoch simulate``: a stationary realisation of u, T̃ and M̃ (CSV) and the Fig. 7 view (PNG).
+
+Files written into ``--out DIR`` (created if missing; existing files of the same
+names are replaced, other files are left alone):
+
+``realisation.csv``
+    One header row ``time_s,u_m,T_N,M_Nm`` (the unit is the suffix of each name),
+    then one row per sample, SI units: time [s], rail unevenness u [m], wheel–rail
+    force fluctuation T̃ [N], shaft-torque fluctuation M̃ [N m]. With rigid contact
+    ``T_N`` is the mean over the step that starts at ``time_s`` (T̃ has a white-noise
+    component and no point values), see ``realisation.json``. Read it with
+    ``numpy.loadtxt(path, delimiter=",", skiprows=1)`` or ``pandas.read_csv(path)``.
+``realisation.json``
+    Scenario, speed, step, seed, which columns are step means, the Lyapunov σ and
+    the sample σ of each column, M0 and the dynamic factor.
+``realisation.png``
+    Fig. 7: M0 + M̃(t) and its histogram with the Gaussian density of the Lyapunov σ
+    and the level M0 + 3σ.
+
+Everything is first written to a temporary directory beside ``DIR`` and moved
+into place only when complete, so an error leaves nothing partial behind.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import shutil
+import sys
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+from .._errors import ParameterError
+from .._validate import positive
+from ..covariance import covariance
+from ..loads import dynamic_factor
+from ..simulation import default_time_step, iter_simulate, plot_realisation
+from ..system import track_vehicle_system
+from ._common import add_scenario_argument, scenario_from
+
+#: CSV columns: signal, header name (unit as suffix).
+COLUMNS = (("u", "u_m"), ("T", "T_N"), ("M", "M_Nm"))
+#: Largest record accepted [samples]: 2·10⁸ rows are ~15 GB of CSV.
+MAX_STEPS = 200_000_000
+#: Steps per streamed block (CSV writing, progress, histogram accumulation).
+BLOCK = 262_144
+FILES = ("realisation.csv", "realisation.json", "realisation.png")
+
+
+def register(sub):
+    parser = sub.add_parser(
+        "simulate",
+        help="stationary time-domain realisation (CSV) and the Fig. 7 view (PNG) at one speed",
+    )
+    add_scenario_argument(parser)
+    parser.add_argument("--speed", required=True, type=float, metavar="V", help="running speed [m/s]")
+    parser.add_argument("--duration", required=True, type=float, metavar="T", help="record length [s]")
+    parser.add_argument(
+        "--dt", type=float, metavar="DT",
+        help="time step [s]; default 0.2/max|λ| of the model (about 31 samples per period of its "
+             "fastest mode). Any step is exact and unbiased; the step decides what the record resolves",
+    )
+    parser.add_argument("--seed", type=int, metavar="N", help="random seed (an integer >= 0); fresh if omitted")
+    parser.add_argument("--out", required=True, metavar="DIR", help="output directory")
+    parser.set_defaults(run=run)
+
+
+class _Progress:
+    """A plain progress bar on stderr, shown only when stdout is a terminal."""
+
+    def __init__(self, total, enabled):
+        self.total, self.enabled, self.done, self.shown = total, enabled, 0, -1
+
+    def update(self, n):
+        self.done += n
+        if not self.enabled:
+            return
+        percent = int(100 * self.done / self.total)
+        if percent != self.shown:
+            self.shown = percent
+            bar = "#" * (percent // 4)
+            sys.stderr.write(f"\rsimulating [{bar:<25}] {percent:3d} %")
+            sys.stderr.flush()
+
+    def close(self):
+        if self.enabled:
+            sys.stderr.write("\n")
+            sys.stderr.flush()
+
+
+def _histogram_edges(sigma):
+    return np.linspace(-6 * sigma, 6 * sigma, 121)
+
+
+def run(args):
+    scenario = scenario_from(args)
+    speed = positive("speed", args.speed, "m/s")
+    duration = positive("duration", args.duration, "s")
+    system = track_vehicle_system(scenario, speed, outputs=[name for name, _ in COLUMNS])
+    dt = default_time_step(system) if args.dt is None else positive("dt", args.dt, "s")
+    n_steps = int(round(duration / dt))
+    if n_steps < 2:
+        raise ParameterError(f"`duration` = {duration} [s] holds fewer than 2 steps of `dt` = {dt:.6g} [s]")
+    if n_steps > MAX_STEPS:
+        raise ParameterError(
+            f"`duration` / `dt` = {n_steps} steps; at most {MAX_STEPS} (raise `dt` [s] or shorten `duration` [s])"
+        )
+    if args.seed is not None and args.seed < 0:
+        raise ParameterError(f"`seed` must be an integer >= 0, got {args.seed}")
+    seed = args.seed if args.seed is not None else int(np.random.SeedSequence().entropy % 2**63)
+
+    out = Path(args.out)
+    if out.exists() and not out.is_dir():
+        raise ParameterError(f"`--out` {out} exists and is not a directory")
+    parent = out.resolve().parent
+    if not parent.is_dir():
+        raise ParameterError(f"`--out` {out}: the parent directory {parent} does not exist")
+
+    cov = covariance(system)
+    m0 = scenario.mean_shaft_torque
+    sigma_m = cov.std("M")
+    edges = _histogram_edges(sigma_m)
+    counts = np.zeros(edges.size - 1)
+    outside = 0
+    sums = dict.fromkeys((name for name, _ in COLUMNS), 0.0)
+    env_t, env_lo, env_hi = [], [], []
+    kept_t, kept_m = [], []
+    keep_all = n_steps <= 2_000_000  # kept in memory for the plot (16 MB); longer: streamed envelope
+    progress = _Progress(n_steps, sys.stdout.isatty() and n_steps > 4 * BLOCK)
+
+    try:
+        tmp = Path(tempfile.mkdtemp(prefix=".railstoch-simulate-", dir=parent))
+    except OSError as exc:
+        raise ParameterError(f"`--out` {out}: cannot write in {parent} ({exc.strerror or exc})") from None
+    try:
+        blocks = iter_simulate(system, dt=dt, n_steps=n_steps, rng=seed, chunk_size=BLOCK)
+        step_mean = ()
+        record_variance = {}
+        with open(tmp / "realisation.csv", "w", encoding="ascii", newline="\n") as csv:
+            csv.write("time_s," + ",".join(header for _, header in COLUMNS) + "\n")
+            for block in blocks:
+                step_mean, record_variance = block.step_mean, block.record_variance
+                table = np.column_stack([block.time] + [block[name] for name, _ in COLUMNS])
+                np.savetxt(csv, table, fmt=["%.9g"] + ["%.9g"] * len(COLUMNS), delimiter=",")
+                m = block["M"]
+                counts += np.histogram(m, bins=edges)[0]
+                outside += int(np.sum((m < edges[0]) | (m > edges[-1])))
+                for name, _ in COLUMNS:
+                    sums[name] += float(np.sum(block[name] ** 2))
+                if keep_all:
+                    kept_t.append(block.time)
+                    kept_m.append(m)
+                else:
+                    for part_t, part_m in zip(np.array_split(block.time, 8), np.array_split(m, 8)):
+                        env_t.append(part_t[0])
+                        env_lo.append(part_m.min())
+                        env_hi.append(part_m.max())
+                progress.update(len(block))
+        progress.close()
+
+        density = counts / (n_steps * np.diff(edges))
+        title = (f"{scenario.source}: {scenario.irregularity.name}, v = {speed:g} [m/s], "
+                 f"Δt = {dt:.3g} [s], seed {seed}")
+        if keep_all:
+            fig = plot_realisation(np.concatenate(kept_t), np.concatenate(kept_m), m0, sigma_m,
+                                   title=title, histogram=(edges, density))
+        else:
+            fig = plot_realisation((), (), m0, sigma_m, title=title, histogram=(edges, density),
+                                   envelope=(env_t, env_lo, env_hi))
+        fig.savefig(tmp / "realisation.png", dpi=120)
+
+        sample_sigma = {name: math.sqrt(total / n_steps) for name, total in sums.items()}
+        summary = {
+            "scenario": scenario.source,
+            "spectrum": scenario.irregularity.name,
+            "contact": "rigid" if scenario.track.contact_stiffness is None else "hertz",
+            "speed_m_s": speed,
+            "dt_s": dt,
+            "n_steps": n_steps,
+            "duration_s": n_steps * dt,
+            "seed": seed,
+            "columns": {header: {"signal": name, "unit": header.split("_", 1)[1].replace("Nm", "N m"),
+                                 "sampling": "step mean" if name in step_mean else "point"}
+                        for name, header in COLUMNS},
+            "lyapunov_sigma": {name: (cov.std(name) if math.isfinite(cov.std(name)) else None)
+                               for name, _ in COLUMNS},
+            "record_sigma": {name: math.sqrt(record_variance[name]) for name, _ in COLUMNS},
+            "sample_sigma": sample_sigma,
+            "mean_shaft_torque_Nm": m0,
+            "dynamic_factor": dynamic_factor(sigma_m, m0),
+            "histogram_outside_6_sigma": outside,
+        }
+        (tmp / "realisation.json").write_text(json.dumps(summary, indent=2, allow_nan=False) + "\n",
+                                              encoding="utf-8")
+        out.mkdir(exist_ok=True)
+        for name in FILES:
+            os.replace(tmp / name, out / name)
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+
+    print(f"railstoch simulation of {scenario.source} at {speed:g} [m/s]: {n_steps} steps of {dt:.6g} [s], "
+          f"seed {seed}")
+    print(f"σ_M: Lyapunov {sigma_m:.6g} [N m], sample {sample_sigma['M']:.6g} [N m]; "
+          f"M0 = {m0:.6g} [N m], d = {summary['dynamic_factor']:.5f}")
+    for name in FILES:
+        print(f"wrote {out / name}")
+    return 0
