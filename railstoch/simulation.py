@@ -822,9 +822,10 @@ def plot_realisation(time, fluctuation, mean, sigma, *, k=3.0, quantity="M", uni
     from matplotlib.figure import Figure
 
     label = f"{quantity}0 + {quantity}̃(t)"
+    samples = None
     if envelope is None:
         t = np.asarray(time, float)
-        y = mean + np.asarray(fluctuation, float)
+        y = samples = mean + np.asarray(fluctuation, float)
         if t.size > 2 * envelope_points:
             bins = np.array_split(np.arange(t.size), envelope_points)
             envelope = (np.array([t[i[0]] for i in bins]), np.array([y[i].min() for i in bins]) - mean,
@@ -851,9 +852,9 @@ def plot_realisation(time, fluctuation, mean, sigma, *, k=3.0, quantity="M", uni
     ax.set_xlim(t[0], t[-1])
     ax.legend(loc="lower right", fontsize="small")
     if histogram is None:
-        if envelope is not None:
+        if samples is None:
             raise SignalError("plot_realisation needs `histogram` when drawing a precomputed `envelope`")
-        density, edges = np.histogram(y, bins=60, density=True)
+        density, edges = np.histogram(samples, bins=60, density=True)
     else:
         edges, density = histogram
         edges = mean + np.asarray(edges, float)
