@@ -775,7 +775,7 @@ def profile_response(scenario, speed, height, spacing, *, outputs=("M",), vertic
 
 
 def plot_realisation(time, fluctuation, mean, sigma, *, k=3.0, quantity="M", unit="N m",
-                     title=None, envelope_points=4000, histogram=None, envelope=None):
+                     title=None, envelope_points=2000, histogram=None, envelope=None):
     r"""Fig. 7: :math:`M_0 + \tilde M(t)` against time and its histogram.
 
     The histogram (probability density) is drawn beside the time history on the
@@ -798,7 +798,8 @@ def plot_realisation(time, fluctuation, mean, sigma, *, k=3.0, quantity="M", uni
         Axis label parts.
     title : str, optional
     envelope_points : int
-        Long records are drawn as a min/max envelope over this many bins.
+        Records longer than 50 × ``envelope_points`` samples are drawn as a
+        min/max envelope over this many bins.
     histogram : tuple (edges, density), optional
         A precomputed histogram of the fluctuation (for streamed records); by
         default from the data.
@@ -826,7 +827,7 @@ def plot_realisation(time, fluctuation, mean, sigma, *, k=3.0, quantity="M", uni
     if envelope is None:
         t = np.asarray(time, float)
         y = samples = mean + np.asarray(fluctuation, float)
-        if t.size > 2 * envelope_points:
+        if t.size > 50 * envelope_points:
             bins = np.array_split(np.arange(t.size), envelope_points)
             envelope = (np.array([t[i[0]] for i in bins]), np.array([y[i].min() for i in bins]) - mean,
                         np.array([y[i].max() for i in bins]) - mean)
@@ -838,15 +839,16 @@ def plot_realisation(time, fluctuation, mean, sigma, *, k=3.0, quantity="M", uni
         t, lo, hi = (np.asarray(part, float) for part in envelope)
         lo, hi = mean + lo, mean + hi
         y = np.concatenate([lo, hi])
-        ax.fill_between(t, lo, hi, color="C0", linewidth=0, label=f"{label}, min/max per {t[1] - t[0]:.3g} [s]")
+        ax.fill_between(t, lo, hi, color="C0", edgecolor="C0", linewidth=0.5, label=f"{label}, min/max per {t[1] - t[0]:.3g} [s]")
     else:
         ax.plot(t, y, color="C0", linewidth=0.6, label=label)
     level = mean + k * sigma
     for axis in (ax, axh):
-        axis.axhline(mean, color="k", linewidth=0.8)
-        axis.axhline(level, color="C3", linestyle="--", linewidth=1.0)
-    ax.text(t[0], level, f" {quantity}0 + {k:g}σ = {level:.6g} [{unit}]", color="C3", va="bottom")
-    ax.text(t[0], mean, f" {quantity}0 = {mean:.6g} [{unit}]", va="bottom")
+        axis.axhline(mean, color="k", linewidth=0.8, zorder=3)
+        axis.axhline(level, color="C3", linestyle="--", linewidth=1.2, zorder=3)
+    box = dict(facecolor="white", alpha=0.85, edgecolor="none", pad=1.5)
+    ax.text(t[0], level, f" {quantity}0 + {k:g}σ = {level:.6g} [{unit}]", color="C3", va="bottom", bbox=box, zorder=4)
+    ax.text(t[0], mean, f" {quantity}0 = {mean:.6g} [{unit}]", va="bottom", bbox=box, zorder=4)
     ax.set_xlabel("time t [s]")
     ax.set_ylabel(f"{quantity}0 + {quantity}̃ [{unit}]")
     ax.set_xlim(t[0], t[-1])

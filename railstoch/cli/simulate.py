@@ -48,6 +48,9 @@ MAX_STEPS = 200_000_000
 #: Steps per streamed block (CSV writing, progress, histogram accumulation).
 BLOCK = 262_144
 FILES = ("realisation.csv", "realisation.json", "realisation.png")
+#: Records up to this many steps keep M̃ in memory for the plot (16 MB); longer ones are
+#: drawn from a streamed min/max envelope of 2000 bins.
+KEEP_STEPS = 2_000_000
 
 
 def register(sub):
@@ -91,6 +94,31 @@ class _Progress:
             sys.stderr.flush()
 
 
+class _Envelope:
+    """Min/max of a streamed record over bins of ``size`` consecutive samples."""
+
+    def __init__(self, size):
+        self.size, self.t, self.lo, self.hi, self.count = size, [], [], [], 0
+
+    def add(self, time, values):
+        index = (self.count + np.arange(values.size)) // self.size
+        starts = np.flatnonzero(np.r_[True, index[1:] != index[:-1]])
+        lo = np.minimum.reduceat(values, starts)
+        hi = np.maximum.reduceat(values, starts)
+        first = 0
+        if self.t and index[0] == (self.count - 1) // self.size:  # continues the last bin
+            self.lo[-1] = min(self.lo[-1], lo[0])
+            self.hi[-1] = max(self.hi[-1], hi[0])
+            first = 1
+        self.t.extend(time[starts[first:]])
+        self.lo.extend(lo[first:])
+        self.hi.extend(hi[first:])
+        self.count += values.size
+
+    def result(self):
+        return np.asarray(self.t), np.asarray(self.lo), np.asarray(self.hi)
+
+
 def _histogram_edges(sigma):
     return np.linspace(-6 * sigma, 6 * sigma, 121)
 
@@ -126,9 +154,9 @@ def run(args):
     counts = np.zeros(edges.size - 1)
     outside = 0
     sums = dict.fromkeys((name for name, _ in COLUMNS), 0.0)
-    env_t, env_lo, env_hi = [], [], []
+    envelope = _Envelope(max(1, -(-n_steps // 2000)))
     kept_t, kept_m = [], []
-    keep_all = n_steps <= 2_000_000  # kept in memory for the plot (16 MB); longer: streamed envelope
+    keep_all = n_steps <= KEEP_STEPS
     progress = _Progress(n_steps, sys.stdout.isatty() and n_steps > 4 * BLOCK)
 
     try:
@@ -154,10 +182,7 @@ def run(args):
                     kept_t.append(block.time)
                     kept_m.append(m)
                 else:
-                    for part_t, part_m in zip(np.array_split(block.time, 8), np.array_split(m, 8)):
-                        env_t.append(part_t[0])
-                        env_lo.append(part_m.min())
-                        env_hi.append(part_m.max())
+                    envelope.add(block.time, m)
                 progress.update(len(block))
         progress.close()
 
@@ -169,7 +194,7 @@ def run(args):
                                    title=title, histogram=(edges, density))
         else:
             fig = plot_realisation((), (), m0, sigma_m, title=title, histogram=(edges, density),
-                                   envelope=(env_t, env_lo, env_hi))
+                                   envelope=envelope.result())
         fig.savefig(tmp / "realisation.png", dpi=120)
 
         sample_sigma = {name: math.sqrt(total / n_steps) for name, total in sums.items()}
