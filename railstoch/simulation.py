@@ -48,7 +48,7 @@ chunks); one mode of each complex-conjugate pair suffices. The diagonalisation i
 done in coordinates scaled by :math:`\sqrt{\mathrm{diag}\,P}`; when the eigenvector
 matrix is ill-conditioned (condition number above :data:`MODAL_CONDITION_LIMIT`)
 or does not reproduce :math:`\Phi`, a plain per-step matrix recursion is used
-instead (correct, about 10× slower). Memory is linear in the record length; the
+instead (correct, about 20× slower). Memory is linear in the record length; the
 generator :func:`iter_simulate` yields the record in blocks, carrying the state,
 for records longer than memory.
 
@@ -202,6 +202,9 @@ class DiscreteNoiseModel:
         :math:`e_k` and the noise parts of the step means.
     initial_factor : ndarray
         Square root of :math:`P`, for the stationary initial state.
+    step_mean_rows : ndarray
+        Indices in ``outputs`` of the step means, in the order of the rows
+        ``n …`` of ``joint_factor``.
     """
 
     dt: float
@@ -213,7 +216,7 @@ class DiscreteNoiseModel:
     output_matrix: np.ndarray
     joint_factor: np.ndarray
     initial_factor: np.ndarray
-    _mean_rows: np.ndarray = dataclasses.field(repr=False)
+    step_mean_rows: np.ndarray = dataclasses.field(repr=False, default_factory=lambda: np.empty(0, int))
 
     @property
     def nstates(self):
@@ -235,7 +238,7 @@ class DiscreteNoiseModel:
         """Rows (p × r) of the joint factor that add noise to each recorded output."""
         n = self.nstates
         rows = np.zeros((len(self.outputs), self.joint_factor.shape[1]))
-        for j, i in enumerate(self._mean_rows):
+        for j, i in enumerate(self.step_mean_rows):
             rows[i] = self.joint_factor[n + j]
         return rows
 
@@ -378,7 +381,7 @@ def discretize(system, dt, *, outputs=None):
         output_matrix=out_matrix,
         joint_factor=_psd_factor(joint),
         initial_factor=_psd_factor(p_state),
-        _mean_rows=mean_rows,
+        step_mean_rows=mean_rows,
     )
 
 
@@ -438,10 +441,8 @@ class _Recursion:
         xs = x0 / self.scale
         return self.w @ xs if self.method == "modal" else xs
 
-    def run(self, state, z, z_out=None):
-        """Advance over the rows of ``z`` (k × r); returns (outputs k × p, new state).
-
-        ``z_out`` (k × r) is the noise entering the outputs (defaults to ``z``)."""
+    def run(self, state, z):
+        """Advance over the rows of ``z`` (k × r); returns (outputs k × p, new state)."""
         k = z.shape[0]
         if self.method == "modal":
             ns, nr = len(self.mu), self.n_real
@@ -470,7 +471,7 @@ class _Recursion:
             state = xk
             ys = x @ self.out.T
         if self.noise_out is not None:
-            ys = ys + (z if z_out is None else z_out) @ self.noise_out.T
+            ys = ys + z @ self.noise_out.T
         return ys, state
 
 
