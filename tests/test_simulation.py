@@ -492,3 +492,33 @@ def test_streamed_envelope_equals_the_envelope_of_the_whole_record():
     assert np.array_equal(lo, np.minimum.reduceat(y, edges))
     assert np.array_equal(hi, np.maximum.reduceat(y, edges))
     assert np.array_equal(tt, t[edges])
+
+
+def test_progress_bar_reaches_100_percent_on_stderr(capsys):
+    from railstoch.cli.simulate import _Progress
+
+    bar = _Progress(10, enabled=True)
+    for _ in range(4):
+        bar.update(3 if bar.done < 9 else 1)
+    bar.close()
+    err = capsys.readouterr().err
+    assert err.endswith("100 %\n") and err.count("\r") == 4
+    quiet = _Progress(10, enabled=False)
+    quiet.update(10)
+    quiet.close()
+    assert capsys.readouterr().err == ""
+
+
+@pytest.mark.parametrize("split", [0.0, 1e-12])
+def test_defective_or_nearly_defective_systems_fall_back_to_the_matrix_recursion(split):
+    # A Jordan block (split 0) has no eigenvector basis; split 1e-12 gives a modal matrix
+    # with condition number ~1e12: the modal route would lose ~12 digits. "auto" must take
+    # the matrix recursion (bitwise the same record as method="loop") and "modal" refuse.
+    a = np.array([[-2.0, 1.0], [0.0, -2.0 - split]])
+    sys = ct.ss(a, [[0.0], [1.0]], [[1.0, 0.0]], [[0.0]], inputs=["w"], outputs=["x"])
+    auto = rs.simulate(sys, dt=0.1, n_steps=1000, rng=1)
+    loop = rs.simulate(sys, dt=0.1, n_steps=1000, rng=1, method="loop")
+    assert np.array_equal(auto.values, loop.values)
+    with pytest.raises(rs.SignalError, match="modal simulation route is not applicable"):
+        rs.simulate(sys, dt=0.1, n_steps=10, method="modal")
+    assert rs.discretize(sys, 0.1).stationarity_residual < 1e-12  # exact discretisation regardless

@@ -169,10 +169,12 @@ def run(args):
         record_variance = {}
         with open(tmp / "realisation.csv", "w", encoding="ascii", newline="\n") as csv:
             csv.write("time_s," + ",".join(header for _, header in COLUMNS) + "\n")
+            row_format = ",".join(["%.9g"] * (1 + len(COLUMNS))) + "\n"  # 9 significant digits
             for block in blocks:
                 step_mean, record_variance = block.step_mean, block.record_variance
                 table = np.column_stack([block.time] + [block[name] for name, _ in COLUMNS])
-                np.savetxt(csv, table, fmt=["%.9g"] + ["%.9g"] * len(COLUMNS), delimiter=",")
+                # one %-format over the block: the same text as numpy.savetxt, twice as fast
+                csv.write(row_format * table.shape[0] % tuple(table.ravel().tolist()))
                 m = block["M"]
                 counts += np.histogram(m, bins=edges)[0]
                 outside += int(np.sum((m < edges[0]) | (m > edges[-1])))
