@@ -29,6 +29,11 @@ def register(sub):
         help="speeds [m/s]: a comma list '10,20,30' or a range 'start:stop:step' (stop included)",
     )
     parser.add_argument("--json", action="store_true", help="print one JSON object instead of the table")
+    parser.add_argument(
+        "--out", metavar="DIR",
+        help="also write the figures (PNG) and summary.md into DIR; all or nothing "
+        "(the parent of DIR must exist)",
+    )
     parser.set_defaults(run=run)
 
 
@@ -58,7 +63,16 @@ def format_table(scenario, results):
 def run(args):
     scenario = scenario_from(args)
     speeds = parse_speeds(args.speeds) if args.speeds else scenario.speeds
+    if args.out is not None:
+        from ..report import check_report_directory
+
+        check_report_directory(args.out)  # fail before the computation, not after it
     results = analyze(scenario, speeds)
+    if args.out is not None:
+        from ..report import write_report
+
+        # Written before anything is printed: on an error stdout stays empty.
+        write_report(scenario, results, args.out)
     if args.json:
         json.dump({"results": [r.as_dict() for r in results]}, sys.stdout, allow_nan=False)
         sys.stdout.write("\n")

@@ -1,0 +1,535 @@
+r"""Figures and a Markdown summary of an analysis, as written by ``railstoch analyze --out``.
+
+Four figures, each a :class:`matplotlib.figure.Figure` (no pyplot state, any backend):
+
+* :func:`spectrum_figure`: the track spectrum, spatial one-sided :math:`S(\Omega)`
+  [m²/(rad/m)] against the wavenumber :math:`\Omega` [rad/m], with the wavelength
+  :math:`\lambda = 2\pi/\Omega` [m] on a second axis;
+* :func:`psd_figure`: the one-sided temporal PSDs of :math:`\tilde T` [N²/(rad/s)]
+  and :math:`\tilde M` [(N m)²/(rad/s)] at each speed, by :func:`~railstoch.output_psd`
+  on :func:`~railstoch.track_vehicle_system`. With rigid contact the PSD of
+  :math:`\tilde T` is flat at high frequency: :math:`\tilde T` has a direct term in
+  :math:`\ddot u`, which is white for an :math:`\Omega^{-4}` spectrum (its variance is
+  infinite), so the flat tail is physics, not a numerical artefact;
+* :func:`bode_figure`: the magnitude of the frequency responses
+  :math:`u \to \tilde T` [N/m] and :math:`u \to \tilde M` [N m/m] of the vertical and
+  drive models, drawn by python-control's own :func:`control.bode_plot`. With rigid
+  contact the vertical model is driven by :math:`(u, \dot u, \ddot u)`, so
+  :math:`G_{\tilde T u}(s) = G_u(s) + s\,G_{\dot u}(s) + s^2 G_{\ddot u}(s)`, an
+  improper transfer function that has no state-space form: it is evaluated exactly on
+  the frequency grid and plotted as a :class:`control.FrequencyResponseData`. These
+  responses do not depend on the speed (only the track filter does);
+* :func:`speed_figure`: :math:`\sigma_M` [N m] and the dynamic factor :math:`d` [-]
+  against the speed [m/s].
+
+:func:`summary_markdown` gives the results table with units and the full scenario it
+came from; :func:`write_report` writes everything into a directory, all or nothing.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import os
+import shutil
+import tempfile
+import textwrap
+from pathlib import Path
+
+import numpy as np
+
+from ._errors import RailstochError
+
+__all__ = [
+    "ReportError",
+    "FIGURES",
+    "bode_figure",
+    "check_report_directory",
+    "frequency_grid",
+    "psd_figure",
+    "spectrum_figure",
+    "speed_figure",
+    "summary_markdown",
+    "write_report",
+]
+
+#: File names written by :func:`write_report`, with what each shows.
+FIGURES = {
+    "spectrum.png": "track spectrum S(Ω), spatial, one-sided [m²/(rad/m)]",
+    "psd.png": "one-sided PSDs of T̃ [N²/(rad/s)] and M̃ [(N m)²/(rad/s)] at each speed",
+    "bode.png": "Bode magnitude of u → T̃ [N/m] and u → M̃ [N m/m]",
+    "speed.png": "σ_M [N m] and dynamic factor d [-] against speed [m/s]",
+}
+SUMMARY = "summary.md"
+
+_DPI = 110
+
+
+class ReportError(RailstochError):
+    """The report cannot be written where it was asked for."""
+
+
+def _figure(nrows=1, *, height=4.2):
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(7.5, height), dpi=_DPI, layout="constrained")
+    axes = fig.subplots(nrows, 1, sharex=True, squeeze=False)[:, 0]
+    return fig, axes
+
+
+# -- frequency ranges ------------------------------------------------------------------------
+
+
+def _spectrum_corners(spectrum):
+    """Corner wavenumbers [rad/m] of a rational spectrum: roots of N and D in Ω²."""
+    corners = []
+    for coefficients in (spectrum.numerator, spectrum.denominator):
+        c = np.trim_zeros(np.asarray(coefficients, dtype=float), "b")
+        if c.size > 1:
+            corners.extend(np.sqrt(np.abs(np.roots(c[::-1]))))
+    corners = np.asarray(corners, dtype=float)
+    return corners[np.isfinite(corners) & (corners > 0)]
+
+
+def frequency_grid(poles, *, points_per_decade=60, below=30.0, above=30.0):
+    """A logarithmic grid [rad/s] spanning the given poles with margins.
+
+    Parameters
+    ----------
+    poles : array_like
+        Poles [1/s]; their moduli set the range.
+    points_per_decade : int
+        Resolution; 60 resolves a resonance of damping ratio 0.02 (half-power width
+        0.04 of the natural frequency, about one point per 0.017 decade).
+    below, above : float
+        Factors below the slowest and above the fastest pole modulus.
+
+    Examples
+    --------
+    >>> w = frequency_grid([-1.0, -100.0], points_per_decade=10, below=10, above=10)
+    >>> float(w[0]), float(w[-1]), w.size
+    (0.1, 1000.0, 41)
+    """
+    moduli = np.abs(np.asarray(poles, dtype=complex))
+    moduli = moduli[np.isfinite(moduli) & (moduli > 0)]
+    if moduli.size == 0:
+        moduli = np.array([1.0])
+    lo = math.log10(moduli.min() / below)
+    hi = math.log10(moduli.max() * above)
+    return np.logspace(lo, hi, int(round((hi - lo) * points_per_decade)) + 1)
+
+
+# -- figures -------------------------------------------------------------------------------------
+
+
+def spectrum_figure(spectrum):
+    r"""The spatial one-sided track spectrum :math:`S(\Omega)` [m²/(rad/m)], log-log.
+
+    Parameters
+    ----------
+    spectrum : RationalSpectrum
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+
+    Examples
+    --------
+    >>> from railstoch import get_spectrum
+    >>> fig = spectrum_figure(get_spectrum("german-high"))
+    >>> fig.axes[0].get_ylabel()
+    'S(Ω) [m²/(rad/m)]'
+    """
+    corners = _spectrum_corners(spectrum)
+    if corners.size == 0:
+        corners = np.array([1.0])
+    wavenumber = np.logspace(math.log10(corners.min() / 30), math.log10(corners.max() * 100), 400)
+    fig, (ax,) = _figure()
+    ax.loglog(wavenumber, spectrum(wavenumber), color="C0", label=f"{spectrum.name}")
+    ax.set_xlabel("wavenumber Ω [rad/m]")
+    ax.set_ylabel("S(Ω) [m²/(rad/m)]")
+    ax.set_title(f"Track spectrum {spectrum.name} (spatial, one-sided)")
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend(title=f"σ_u = {math.sqrt(spectrum.variance()) * 1e3:.3g} [mm]")
+    wavelength = ax.secondary_xaxis(
+        "top", functions=(lambda x: 2 * np.pi / np.maximum(x, 1e-300), lambda x: 2 * np.pi / np.maximum(x, 1e-300))
+    )
+    wavelength.set_xlabel("wavelength λ = 2π/Ω [m]")
+    if spectrum.source:
+        ax.text(0.01, 0.02, textwrap.fill(spectrum.source, 60), transform=ax.transAxes, fontsize=7,
+                color="0.3", ha="left", va="bottom")
+    return fig
+
+
+def _speed_label(v):
+    return f"v = {v:g} [m/s] ({v * 3.6:.4g} [km/h])"
+
+
+def psd_figure(scenario, speeds):
+    r"""One-sided temporal PSDs of :math:`\tilde T` and :math:`\tilde M` at each speed.
+
+    Parameters
+    ----------
+    scenario : Scenario
+    speeds : sequence of float
+        Running speeds [m/s].
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        Two log-log panels: :math:`S_{\tilde T}` [N²/(rad/s)] and
+        :math:`S_{\tilde M}` [(N m)²/(rad/s)] against :math:`\omega` [rad/s].
+
+    Examples
+    --------
+    >>> from railstoch import default_scenario
+    >>> fig = psd_figure(default_scenario(), [20.0])
+    >>> [ax.get_ylabel() for ax in fig.axes]
+    ['S_T(ω) [N²/(rad/s)]', 'S_M(ω) [(N m)²/(rad/s)]']
+    """
+    from .frequency import output_psd
+    from .system import track_vehicle_system
+
+    systems = [track_vehicle_system(scenario, v, outputs=["T", "M"]) for v in speeds]
+    omega = frequency_grid(np.concatenate([s.poles() for s in systems]))
+    fig, (ax_t, ax_m) = _figure(2, height=6.4)
+    for i, (v, system) in enumerate(zip(speeds, systems)):
+        ax_t.loglog(omega, output_psd(system, "T", omega, sides="one", per="rad"), color=f"C{i}",
+                    label=_speed_label(v))
+        ax_m.loglog(omega, output_psd(system, "M", omega, sides="one", per="rad"), color=f"C{i}",
+                    label=_speed_label(v))
+    contact = "rigid" if scenario.track.contact_stiffness is None else "Hertz"
+    ax_t.set_ylabel("S_T(ω) [N²/(rad/s)]")
+    ax_m.set_ylabel("S_M(ω) [(N m)²/(rad/s)]")
+    ax_m.set_xlabel("angular frequency ω [rad/s]")
+    ax_t.set_title(f"Wheel–rail force fluctuation T̃, one-sided ({contact} contact)")
+    ax_m.set_title("Shaft-torque fluctuation M̃, one-sided")
+    if scenario.track.contact_stiffness is None:
+        ax_t.text(0.99, 0.04, "flat tail: T̃ ∝ ü at high ω, white for an Ω⁻⁴ spectrum (σ_T = ∞)",
+                  transform=ax_t.transAxes, ha="right", va="bottom", fontsize=7.5, color="0.3")
+    for ax in (ax_t, ax_m):
+        ax.grid(True, which="both", alpha=0.3)
+        ax.legend(fontsize=8)
+    fig.suptitle(f"Output PSDs, spectrum {scenario.irregularity.name}")
+    return fig
+
+
+def _vertical_drive_response(scenario, omega):
+    """Frequency responses u → T̃ [N/m] and u → M̃ [N m/m] on ``omega`` [rad/s]."""
+    import control as ct
+
+    from .drive import drive_model
+    from .vertical import vertical_model
+
+    vertical = vertical_model(scenario.vehicle, scenario.track)
+    drive = drive_model(scenario.drive, scenario.adhesion, scenario.vehicle.wheel_radius)
+    s = 1j * omega
+    # Each input of the vertical model is a derivative of u: u ↦ 1, du ↦ s, ddu ↦ s².
+    derivative = {"u": np.ones_like(s), "du": s, "ddu": s**2}
+    g_vertical = ct.frequency_response(vertical, omega).complex  # (outputs, inputs, omega)
+    t_row = vertical.output_labels.index("T")
+    g_t = sum(g_vertical[t_row, j] * derivative[name] for j, name in enumerate(vertical.input_labels))
+    m_row = drive.output_labels.index("M")
+    g_m = ct.frequency_response(drive, omega).complex[m_row, drive.input_labels.index("T")] * g_t
+    return ct.FrequencyResponseData(
+        np.stack([g_t, g_m])[:, None, :], omega, inputs=["u"], outputs=["T", "M"], name="u→(T, M)"
+    )
+
+
+def bode_figure(scenario):
+    r"""Bode magnitude of :math:`u \to \tilde T` [N/m] and :math:`u \to \tilde M` [N m/m].
+
+    Drawn by :func:`control.bode_plot` from a :class:`control.FrequencyResponseData`
+    of the vertical and drive models (see the module notes for the rigid-contact
+    case).
+
+    Parameters
+    ----------
+    scenario : Scenario
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+
+    Examples
+    --------
+    >>> from railstoch import default_scenario
+    >>> fig = bode_figure(default_scenario())
+    >>> [ax.get_ylabel() for ax in fig.axes]
+    ['|T̃/u| [N/m]', '|M̃/u| [N m/m]']
+    """
+    from .drive import drive_model
+    from .vertical import vertical_model
+
+    poles = np.concatenate([
+        vertical_model(scenario.vehicle, scenario.track).poles(),
+        drive_model(scenario.drive, scenario.adhesion, scenario.vehicle.wheel_radius).poles(),
+    ])
+    omega = frequency_grid(poles, below=100.0, above=30.0)
+    response = _vertical_drive_response(scenario, omega)
+    fig, axes = _figure(2, height=6.0)
+    import control as ct
+
+    contact = "rigid" if scenario.track.contact_stiffness is None else "Hertz"
+    plot = ct.bode_plot(response, ax=axes.reshape(2, 1), plot_phase=False, dB=False, Hz=False)
+    plot.set_plot_title(f"Bode magnitude of u → T̃ and u → M̃, vertical + drive model ({contact} contact)")
+    axes[0].set_title("from the rail unevenness u [m] (independent of the speed)", fontsize=9)
+    axes[0].set_ylabel("|T̃/u| [N/m]")
+    axes[1].set_ylabel("|M̃/u| [N m/m]")
+    axes[1].set_xlabel("angular frequency ω [rad/s]")
+    for ax in axes:
+        ax.grid(True, which="both", alpha=0.3)
+    return fig
+
+
+def speed_figure(results):
+    r"""Standard deviation :math:`\sigma_M` [N m] and dynamic factor :math:`d` [-] against speed.
+
+    Parameters
+    ----------
+    results : sequence of SpeedResult
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+
+    Examples
+    --------
+    >>> from railstoch import analyze, default_scenario
+    >>> fig = speed_figure(analyze(default_scenario(), [10.0, 20.0]))
+    >>> [ax.get_ylabel() for ax in fig.axes]
+    ['σ_M [N m]', 'd = 1 + 3σ_M/M0 [-]']
+    """
+    speeds = np.array([r.speed for r in results])
+    sigma = np.array([r.sigma_shaft_torque for r in results])
+    factor = np.array([r.dynamic_factor for r in results])
+    k = results[0].k if results else 3.0
+    fig, (ax_s, ax_d) = _figure(2, height=5.6)
+    ax_s.plot(speeds, sigma, "o-", color="C0")
+    ax_d.plot(speeds, factor, "s-", color="C3")
+    ax_s.set_ylabel("σ_M [N m]")
+    ax_d.set_ylabel(f"d = 1 + {k:g}σ_M/M0 [-]")
+    ax_d.set_xlabel("speed v [m/s]")
+    if results:
+        ax_s.set_title(f"Shaft-torque fluctuation, M0 = {results[0].mean_shaft_torque:.6g} [N m]")
+    ax_d.set_title(f"Dynamic factor (level M0 + {k:g}σ_M)")
+    kmh = ax_s.secondary_xaxis("top", functions=(lambda v: v * 3.6, lambda v: v / 3.6))
+    kmh.set_xlabel("speed [km/h]")
+    for ax in (ax_s, ax_d):
+        ax.grid(True, alpha=0.3)
+        ax.set_ylim(bottom=min(0.0, ax.get_ylim()[0]) if ax is ax_s else None)
+    return fig
+
+
+# -- summary -------------------------------------------------------------------------------------
+
+_RESULT_HEADINGS = {
+    "speed": "speed v",
+    "sigma_shaft_torque": "σ_M",
+    "mean_shaft_torque": "M0",
+    "dynamic_factor": "d",
+    "sigma_wheel_force": "σ_T",
+    "sigma_tractive_force": "σ_Fk",
+    "sigma_unevenness": "σ_u",
+    "exceedance_probability": "P(M > M0 + kσ_M)",
+    "upcrossing_rate": "ν⁺(M0 + kσ_M)",
+}
+
+
+def _format(value):
+    if value is None:
+        return "—"
+    if isinstance(value, float):
+        return "∞" if math.isinf(value) else f"{value:.6g}"
+    return str(value)
+
+
+def _scenario_rows(scenario):
+    from .scenario import SCHEMA
+
+    units = {section: {key.rstrip("?"): unit for key, unit in keys.items()} for section, keys in SCHEMA.items()}
+    rows = []
+    for section in ("vehicle", "track", "drive", "adhesion"):
+        obj = getattr(scenario, section)
+        for field in dataclasses.fields(obj):
+            value = getattr(obj, field.name)
+            shown = "none (rigid contact)" if value is None else _format(float(value))
+            rows.append((section, field.name, shown, units.get(section, {}).get(field.name, "")))
+    return rows
+
+
+def summary_markdown(scenario, results, *, figures=FIGURES):
+    """The results table with units and the scenario it came from, as Markdown.
+
+    Parameters
+    ----------
+    scenario : Scenario
+    results : sequence of SpeedResult
+    figures : dict of str to str
+        Figure files to list, with their descriptions.
+
+    Returns
+    -------
+    str
+
+    Examples
+    --------
+    >>> from railstoch import analyze, default_scenario
+    >>> sc = default_scenario()
+    >>> text = summary_markdown(sc, analyze(sc, [20.0]))
+    >>> text.splitlines()[0]
+    '# railstoch analysis of <default>'
+    >>> "| speed v [m/s] |" in text
+    True
+    """
+    from . import __version__
+    from .analysis import RESULT_UNITS
+
+    spectrum = scenario.irregularity
+    contact = "rigid" if scenario.track.contact_stiffness is None else "Hertz"
+    lines = [
+        f"# railstoch analysis of {scenario.source}",
+        "",
+        f"railstoch {__version__}; Lyapunov covariances of the track-filter → vertical → drive model; "
+        f"{contact} wheel–rail contact; spectrum `{spectrum.name}`; "
+        f"M0 = {scenario.mean_shaft_torque:.6g} [N m].",
+        "",
+        "## Results",
+        "",
+    ]
+    keys = list(RESULT_UNITS)
+    lines.append("| " + " | ".join(f"{_RESULT_HEADINGS.get(k, k)} [{RESULT_UNITS[k]}]" for k in keys) + " |")
+    lines.append("|" + "|".join("---:" for _ in keys) + "|")
+    for r in results:
+        row = dataclasses.asdict(r)
+        lines.append("| " + " | ".join(_format(row[k]) for k in keys) + " |")
+    lines.append("")
+    k = results[0].k if results else 3.0
+    lines.append(f"k = {k:g}: d = 1 + kσ_M/M0 (eq. 30); ν⁺ is the Rice rate of up-crossings of M0 + kσ_M.")
+    if any(math.isinf(r.sigma_wheel_force) for r in results):
+        lines.append("σ_T, σ_Fk = ∞: with rigid contact the wheel force has a white-noise component "
+                     "(set `track.contact_stiffness` [N/m] for a Hertz contact).")
+    lines += [
+        "",
+        "## Scenario",
+        "",
+        f"Source: `{scenario.source}`",
+        "",
+        f"Irregularity spectrum: `{spectrum.name}`" + (f" ({spectrum.source})" if spectrum.source else ""),
+        "",
+        f"- numerator coefficients (ascending powers of Ω²): {', '.join(f'{c:.6g}' for c in spectrum.numerator)}",
+        f"- denominator coefficients (ascending powers of Ω²): {', '.join(f'{c:.6g}' for c in spectrum.denominator)}",
+        f"- σ_u = {math.sqrt(spectrum.variance()):.6g} [m]",
+        "",
+        "| section | key | value | unit |",
+        "|---|---|---:|---|",
+    ]
+    for section, key, value, unit in _scenario_rows(scenario):
+        lines.append(f"| {section} | `{key}` | {value} | [{unit}] |")
+    lines.append(f"| analysis | `speeds` | {', '.join(f'{v:g}' for v in scenario.speeds)} | [m/s] |")
+    if results and tuple(r.speed for r in results) != tuple(scenario.speeds):
+        lines.append("")
+        lines.append(f"Speeds analysed (command line): {', '.join(f'{r.speed:g}' for r in results)} [m/s].")
+    if figures:
+        lines += ["", "## Figures", ""]
+        for name, text in figures.items():
+            lines.append(f"- [{name}]({name}): {text}")
+    lines.append("")
+    return "\n".join(lines)
+
+
+# -- writing -------------------------------------------------------------------------------------
+
+
+def check_report_directory(directory):
+    """Check that a report can be written to ``directory``; return it as a Path.
+
+    Raises
+    ------
+    ReportError
+        If ``directory`` exists but is not a directory, or its parent does not exist.
+
+    Examples
+    --------
+    >>> check_report_directory("report-out").name
+    'report-out'
+    """
+    target = Path(directory)
+    if target.exists() and not target.is_dir():
+        raise ReportError(f"`--out` {target} exists and is not a directory")
+    parent = target.absolute().parent
+    if not parent.is_dir():
+        raise ReportError(f"`--out` {target}: the parent directory {parent} does not exist")
+    return target
+
+
+def write_report(scenario, results, directory):
+    """Write the four figures and ``summary.md`` into ``directory``, all or nothing.
+
+    Everything is first written into a temporary directory next to ``directory``
+    and moved into place at the end; on any error nothing is left behind. An
+    existing ``directory`` is kept and the report's files in it are replaced.
+
+    Parameters
+    ----------
+    scenario : Scenario
+    results : sequence of SpeedResult
+        From :func:`~railstoch.analyze`; their speeds are those plotted.
+    directory : str or path-like
+        Target directory; its parent must exist.
+
+    Returns
+    -------
+    list of pathlib.Path
+        The files written.
+
+    Raises
+    ------
+    ReportError
+        If ``directory`` is an existing file, its parent does not exist, or writing fails.
+
+    Examples
+    --------
+    >>> import tempfile, pathlib
+    >>> from railstoch import analyze, default_scenario
+    >>> sc = default_scenario()
+    >>> with tempfile.TemporaryDirectory() as tmp:
+    ...     paths = write_report(sc, analyze(sc, [20.0]), pathlib.Path(tmp) / "out")
+    ...     sorted(p.name for p in paths)
+    ['bode.png', 'psd.png', 'spectrum.png', 'speed.png', 'summary.md']
+    """
+    target = check_report_directory(directory)
+    if not results:
+        raise ReportError("no results to report (no speeds)")
+    speeds = [r.speed for r in results]
+    try:
+        staging = Path(tempfile.mkdtemp(prefix=f".{target.name}.", suffix=".tmp", dir=target.absolute().parent))
+        umask = os.umask(0)
+        os.umask(umask)
+        staging.chmod(0o777 & ~umask)  # mkdtemp makes it 0700; the report is an ordinary directory
+    except OSError as exc:
+        raise ReportError(f"`--out` {target}: cannot create a directory there ({exc.strerror or exc})") from None
+    try:
+        figures = {
+            "spectrum.png": spectrum_figure(scenario.irregularity),
+            "psd.png": psd_figure(scenario, speeds),
+            "bode.png": bode_figure(scenario),
+            "speed.png": speed_figure(results),
+        }
+        for name, fig in figures.items():
+            fig.savefig(staging / name)
+        (staging / SUMMARY).write_text(summary_markdown(scenario, results), encoding="utf-8")
+        names = [*figures, SUMMARY]
+        if target.exists():
+            for name in names:
+                os.replace(staging / name, target / name)
+            staging.rmdir()
+        else:
+            os.replace(staging, target)
+    except OSError as exc:
+        shutil.rmtree(staging, ignore_errors=True)
+        raise ReportError(f"`--out` {target}: cannot write the report ({exc.strerror or exc})") from None
+    except BaseException:
+        shutil.rmtree(staging, ignore_errors=True)
+        raise
+    return [target / name for name in names]
