@@ -66,7 +66,17 @@ _DPI = 110
 
 
 class ReportError(RailstochError):
-    """The report cannot be written where it was asked for."""
+    """The report cannot be written where it was asked for.
+
+    Examples
+    --------
+    >>> import tempfile, pathlib
+    >>> with tempfile.TemporaryDirectory() as tmp:
+    ...     check_report_directory(pathlib.Path(tmp) / "missing" / "out")  # doctest: +ELLIPSIS
+    Traceback (most recent call last):
+    ...
+    railstoch.report.ReportError: `--out` ...: the parent directory ... does not exist
+    """
 
 
 def _figure(nrows=1, *, height=4.2):

@@ -1,0 +1,76 @@
+"""Sphinx configuration of the railstoch documentation.
+
+Build (warnings are errors, as in the test suite)::
+
+    python -m sphinx -W --keep-going -b html docs docs/_build/html
+
+No network is used at build time: there is no intersphinx inventory to fetch, and
+MathJax is only referenced by URL in the generated HTML.
+"""
+
+from __future__ import annotations
+
+import re
+from pathlib import Path
+
+import railstoch
+
+project = "railstoch"
+author = "the railstoch developers"
+copyright = "railstoch developers"
+release = railstoch.__version__
+version = release
+
+extensions = [
+    "sphinx.ext.autodoc",
+    "sphinx.ext.mathjax",
+    "numpydoc",
+    "myst_parser",
+]
+
+source_suffix = {".rst": "restructuredtext", ".md": "markdown"}
+root_doc = "index"
+exclude_patterns = ["README.md", "_build", "**/.ipynb_checkpoints"]
+
+# MyST Markdown: $...$ and $$...$$ math, amsmath environments, anchors for ## headings.
+myst_enable_extensions = ["dollarmath", "amsmath"]
+myst_heading_anchors = 3
+myst_dmath_double_inline = True
+
+# autodoc + numpydoc: the docstrings are numpydoc with reST math.
+autodoc_default_options = {"member-order": "bysource"}
+autodoc_typehints = "none"  # the numpydoc Parameters sections carry the types and units
+numpydoc_show_class_members = False  # members are listed by autoclass :members: where wanted
+numpydoc_class_members_toctree = False
+numpydoc_xref_param_type = False
+
+html_theme = "alabaster"
+html_title = f"railstoch {release}"
+html_static_path: list[str] = []
+html_theme_options = {"description": "Random dynamic loads in railway traction drives", "fixed_sidebar": True}
+
+# -- Pages written by several people: leave a page out of the toctree while it does not exist ----
+#
+# The toctree in index.md lists every topic page. The pages below may be absent from
+# a checkout (they are written on other branches); Sphinx warns about a toctree entry
+# without a document, so such an entry is dropped from the toctree before parsing,
+# and a note is printed instead of a warning.
+OPTIONAL_PAGES = ("concepts", "derivation", "errata", "scenario", "simulation", "studies")
+_HERE = Path(__file__).resolve().parent
+
+
+def _drop_missing_pages(app, docname, source):
+    if docname != root_doc:
+        return
+    missing = [page for page in OPTIONAL_PAGES if not any((_HERE / f"{page}{ext}").exists() for ext in source_suffix)]
+    if not missing:
+        return
+    from sphinx.util import logging
+
+    logging.getLogger(__name__).info("railstoch docs: pages not yet present, left out: %s", ", ".join(missing))
+    pattern = re.compile(r"^(%s)\s*$" % "|".join(map(re.escape, missing)), re.MULTILINE)
+    source[0] = pattern.sub("", source[0])
+
+
+def setup(app):
+    app.connect("source-read", _drop_missing_pages)
