@@ -16,24 +16,86 @@ __all__ = [
 
 
 class RailstochError(ValueError):
-    """Base class of every error caused by the user's input."""
+    """Base class of every error caused by the user's input.
+
+    Examples
+    --------
+    Every user error is a ``ValueError`` too:
+
+    >>> from railstoch import ParameterError, ScenarioError
+    >>> issubclass(ParameterError, RailstochError), issubclass(RailstochError, ValueError)
+    (True, True)
+    >>> try:
+    ...     raise ScenarioError("scenario x.toml: missing section [drive]")
+    ... except RailstochError as exc:
+    ...     print(exc)
+    scenario x.toml: missing section [drive]
+    """
 
 
 class ParameterError(RailstochError):
-    """A physical parameter is out of its admissible range."""
+    """A physical parameter is out of its admissible range.
+
+    Examples
+    --------
+    >>> from railstoch import Vehicle
+    >>> Vehicle(20000.0, 2500.0, 2.0e6, 4.0e4, wheel_radius=-0.625)
+    Traceback (most recent call last):
+    ...
+    railstoch._errors.ParameterError: `wheel_radius` must be > 0 [m], got -0.625
+    """
 
 
 class SpectrumError(RailstochError):
-    """A track spectrum is unknown, ill-formed or not realisable."""
+    """A track spectrum is unknown, ill-formed or not realisable.
+
+    Examples
+    --------
+    >>> from railstoch import get_spectrum
+    >>> get_spectrum("fra-4")
+    Traceback (most recent call last):
+    ...
+    railstoch._errors.SpectrumError: spectrum 'fra-4' needs `longest_wavelength` [m] (the FRA form has infinite variance without it)
+    """
 
 
 class SignalError(RailstochError):
-    """A model does not honour the signal-name contract."""
+    """A model does not honour the signal-name contract.
+
+    Examples
+    --------
+    >>> import control as ct
+    >>> from railstoch import connect_blocks
+    >>> drive = ct.ss([[-1.0]], [[1.0]], [[1.0]], [[0.0]], inputs=["T"], outputs=["M"], name="drive")
+    >>> connect_blocks([drive])
+    Traceback (most recent call last):
+    ...
+    railstoch._errors.SignalError: input 'T' of block 'drive' is produced by no block; available signals: w, M
+    """
 
 
 class StabilityError(RailstochError):
-    """The linear system is not asymptotically stable, so it has no stationary state."""
+    """The linear system is not asymptotically stable, so it has no stationary state.
+
+    Examples
+    --------
+    >>> import control as ct
+    >>> from railstoch import covariance
+    >>> covariance(ct.ss([[0.5]], [[1.0]], [[1.0]], [[0.0]], name="runaway"))
+    Traceback (most recent call last):
+    ...
+    railstoch._errors.StabilityError: runaway is unstable, no stationary response exists: eigenvalue(s) 0.5+0j [1/s] have Re λ >= 0
+    """
 
 
 class ScenarioError(RailstochError):
-    """A scenario file or its contents are invalid."""
+    """A scenario file or its contents are invalid.
+
+    Examples
+    --------
+    >>> from railstoch import parse_scenario
+    >>> parse_scenario({})
+    Traceback (most recent call last):
+    ...
+    railstoch._errors.ScenarioError: scenario <dict>: missing section [vehicle]
+    """

@@ -36,6 +36,15 @@ class SpeedResult:
     has a white-noise component (rigid contact under an Ω⁻⁴ spectrum).
     ``exceedance_probability`` is that of :math:`M_0 + k\\sigma_M` and
     ``upcrossing_rate`` the Rice rate of up-crossings of that level.
+
+    Examples
+    --------
+    >>> from railstoch import default_scenario
+    >>> [r] = analyze(default_scenario(), [20.0])
+    >>> r.speed, RESULT_UNITS["sigma_shaft_torque"]
+    (20.0, 'N m')
+    >>> r.as_dict()["sigma_wheel_force"] is None  # inf with rigid contact: JSON null
+    True
     """
 
     speed: float

@@ -83,6 +83,16 @@ def check_stability(system):
     """Raise :class:`StabilityError` unless every pole of ``system`` has Re λ < 0.
 
     Returns the eigenvalues of ``A`` [1/s].
+
+    Examples
+    --------
+    >>> import control as ct
+    >>> check_stability(ct.ss([[-3.0]], [[1.0]], [[1.0]], [[0.0]])).real.tolist()
+    [-3.0]
+    >>> check_stability(ct.ss([[0.0]], [[1.0]], [[1.0]], [[0.0]], name="integrator"))
+    Traceback (most recent call last):
+    ...
+    railstoch._errors.StabilityError: integrator is marginally stable, no stationary response exists: eigenvalue(s) 0+0j [1/s] have Re λ >= 0
     """
     a = np.asarray(system.A, dtype=float)
     if a.size == 0:
@@ -103,7 +113,7 @@ def check_stability(system):
 
 @dataclasses.dataclass(frozen=True, eq=False)
 class CovarianceResult:
-    """Stationary covariance of named outputs.
+    r"""Stationary covariance of named outputs.
 
     Attributes
     ----------
@@ -116,6 +126,18 @@ class CovarianceResult:
         :math:`P`, the stationary state covariance.
     derivative_variance : ndarray
         Variance of each output's time derivative, ``inf`` where not finite.
+
+    Examples
+    --------
+    First-order filter :math:`\dot x = -2x + w`: :math:`\sigma_x^2 = 1/4`, and
+    :math:`\dot x` contains the white noise itself:
+
+    >>> import control as ct
+    >>> res = covariance(ct.ss([[-2.0]], [[1.0]], [[1.0]], [[0.0]], inputs=["w"], outputs=["x"]))
+    >>> res.outputs, round(res.variance("x"), 12), round(res.std("x"), 12)
+    (('x',), 0.25, 0.5)
+    >>> res.derivative_std("x")
+    inf
     """
 
     outputs: tuple[str, ...]

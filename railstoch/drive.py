@@ -50,6 +50,14 @@ def drive_mechanics(drive: Drive, adhesion: Adhesion, wheel_radius: float, *, na
     fluctuation :math:`\\mu_0\\tilde T + T_0\\beta r\\dot\\Phi_k`), ``omega`` and
     ``omega_k`` [rad/s] (angular-velocity fluctuations of the drive side and of the
     wheelset) and ``twist`` [rad].
+
+    Examples
+    --------
+    >>> from railstoch import default_scenario
+    >>> sc = default_scenario()
+    >>> m = drive_mechanics(sc.drive, sc.adhesion, sc.vehicle.wheel_radius)
+    >>> m.coordinates, m.inputs, m.cyclic_coordinates()
+    (('twist', 'phi_k'), ('T',), [1])
     """
     th, thk = drive.motor_inertia, drive.wheelset_inertia
     sc, kc, gamma = drive.shaft_stiffness, drive.shaft_damping, drive.motor_torque_slope

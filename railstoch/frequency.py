@@ -97,6 +97,19 @@ def output_psd(system, output, frequency, *, sides, per, noise_intensity=1.0):
     -------
     ndarray
         PSD in [unit²/(rad/s)] or [unit²/Hz].
+
+    Examples
+    --------
+    First-order filter :math:`G(s) = 1/(s + 2)` driven by unit white noise: one-sided
+    :math:`|G|^2/\pi`, twice the two-sided value, and :math:`2\pi` times more per Hz:
+
+    >>> import control as ct
+    >>> sys = ct.ss([[-2.0]], [[1.0]], [[1.0]], [[0.0]], inputs=["w"], outputs=["x"])
+    >>> one = float(output_psd(sys, "x", 0.0, sides="one", per="rad"))
+    >>> two = float(output_psd(sys, "x", 0.0, sides="two", per="rad"))
+    >>> hz = float(output_psd(sys, "x", 0.0, sides="one", per="cycle"))
+    >>> round(one * math.pi, 12), round(one / two, 12), round(hz / one / (2 * math.pi), 12)
+    (0.25, 2.0, 1.0)
     """
     omega, jacobian = _to_rad(frequency, per)
     g = _state_space_response(system, output, np.abs(omega).ravel())
@@ -119,6 +132,18 @@ def paper_psd(scenario, speed, output, frequency, *, sides, per):
         [rad/s] or [Hz] as ``per`` says.
     sides, per : str
         The convention, as in :func:`output_psd`.
+
+    Examples
+    --------
+    The paper's route agrees with the state-space route:
+
+    >>> from railstoch import default_scenario, track_vehicle_system
+    >>> sc = default_scenario()
+    >>> w = np.array([5.0, 50.0, 500.0])
+    >>> a = paper_psd(sc, 20.0, "M", w, sides="one", per="rad")
+    >>> b = output_psd(track_vehicle_system(sc, 20.0), "M", w, sides="one", per="rad")
+    >>> bool(np.allclose(a, b, rtol=1e-8))
+    True
     """
     from .drive import drive_mechanics
     from .vertical import vertical_mechanics
@@ -146,7 +171,16 @@ def paper_psd(scenario, speed, output, frequency, *, sides, per):
 
 
 def quadrature_breakpoints(poles):
-    """Natural frequencies and half-power band edges [rad/s] of the given poles."""
+    r"""Natural frequencies and half-power band edges [rad/s] of the given poles.
+
+    Examples
+    --------
+    A pole pair :math:`-1 \pm 10i`: the band edges 9 and 11, the damped frequency 10 and
+    the natural frequency :math:`\sqrt{101}` [rad/s]:
+
+    >>> [round(float(x), 6) for x in quadrature_breakpoints([-1.0 + 10.0j, -1.0 - 10.0j])]
+    [9.0, 10.0, 10.049876, 11.0]
+    """
     poles = np.asarray(poles, dtype=complex)
     points = [np.abs(poles), np.abs(poles.imag), np.abs(poles.imag) + np.abs(poles.real),
               np.abs(np.abs(poles.imag) - np.abs(poles.real))]
@@ -206,7 +240,15 @@ def variance_by_quadrature(psd, breakpoints=(), *, rtol=1e-10):
 
 
 def output_variance_by_quadrature(system, output, *, noise_intensity=1.0):
-    """Variance of a named output by quadrature of its PSD (cross-check of Lyapunov)."""
+    """Variance of a named output by quadrature of its PSD (cross-check of Lyapunov).
+
+    Examples
+    --------
+    >>> import control as ct
+    >>> sys = ct.ss([[-2.0]], [[1.0]], [[1.0]], [[0.0]], inputs=["w"], outputs=["x"])
+    >>> round(output_variance_by_quadrature(sys, "x"), 10)  # Lyapunov: 1/(2·2)
+    0.25
+    """
     eig = check_stability(system)
     return variance_by_quadrature(
         lambda w: output_psd(system, output, w, sides="one", per="rad", noise_intensity=noise_intensity),

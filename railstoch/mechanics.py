@@ -52,6 +52,17 @@ class OutputEquation:
         (zeros where omitted).
     feedthrough : sequence of float, optional
         Coefficients on the inputs (zeros where omitted).
+
+    Examples
+    --------
+    The wheel–rail force of the rigid-contact vertical model,
+    :math:`\tilde T = m_k\ddot z_k + k_v(\dot z_k - \dot z) + s_v(z_k - z)`, in
+    :math:`q = [z, z_k]`:
+
+    >>> eq = OutputEquation("T", "N", displacement=(-2.0e6, 2.0e6), velocity=(-4.0e4, 4.0e4),
+    ...                     acceleration=(0.0, 2500.0))
+    >>> eq.name, eq.unit, eq.feedthrough
+    ('T', 'N', None)
     """
 
     name: str
@@ -82,6 +93,20 @@ class MechanicalModel:
         :math:`B`.
     outputs : sequence of OutputEquation
         The named outputs.
+
+    Examples
+    --------
+    A free rotor driven by a torque ``Q``: its angle is cyclic, only the angular
+    velocity becomes a state.
+
+    >>> rotor = MechanicalModel(
+    ...     name="rotor", coordinates=("phi",), velocities=("omega",), inputs=("Q",),
+    ...     mass=[[2.0]], damping=[[0.5]], stiffness=[[0.0]], input_matrix=[[1.0]],
+    ...     outputs=(OutputEquation("omega", "rad/s", velocity=(1.0,)),))
+    >>> rotor.cyclic_coordinates()
+    [0]
+    >>> to_statespace(rotor).state_labels
+    ['omega']
     """
 
     name: str
@@ -197,6 +222,19 @@ def frequency_response(model: MechanicalModel, omega) -> np.ndarray:
     Returns
     -------
     ndarray, shape (len(omega), n_outputs, n_inputs)
+
+    Examples
+    --------
+    Oscillator :math:`2\ddot x + 0.4\dot x + 8x = F`: static compliance 1/8, and
+    :math:`1/(\omega K)` at the natural frequency 2 [rad/s]:
+
+    >>> osc = MechanicalModel(
+    ...     name="osc", coordinates=("x",), velocities=("v",), inputs=("F",),
+    ...     mass=[[2.0]], damping=[[0.4]], stiffness=[[8.0]], input_matrix=[[1.0]],
+    ...     outputs=(OutputEquation("x", "m", displacement=(1.0,)),))
+    >>> g = frequency_response(osc, [0.0, 2.0])
+    >>> g.shape, [round(float(abs(x)), 12) for x in g[:, 0, 0]]
+    ((2, 1, 1), [0.125, 1.25])
     """
     omega = np.atleast_1d(np.asarray(omega, dtype=float))
     cq, cv, ca, d = model.output_matrices()

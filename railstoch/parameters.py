@@ -50,6 +50,13 @@ class Vehicle:
         :math:`k_v` [N s/m].
     wheel_radius : float
         :math:`r` [m].
+
+    Examples
+    --------
+    >>> v = Vehicle(sprung_mass=20000.0, wheelset_mass=2500.0, suspension_stiffness=2.0e6,
+    ...             suspension_damping=4.0e4, wheel_radius=0.625)
+    >>> round(v.static_wheel_load, 6)  # (m + m_k) g [N]
+    220725.0
     """
 
     sprung_mass: float
@@ -88,6 +95,13 @@ class Track:
     contact_stiffness : float or None
         Linearised Hertz contact stiffness :math:`k_H` [N/m]; ``None`` for the
         paper's rigid contact.
+
+    Examples
+    --------
+    >>> Track(mass=300.0, stiffness=1.0e8, damping=1.0e5).contact_stiffness is None
+    True
+    >>> Track(300.0, 1.0e8, 1.0e5, contact_stiffness=1.4e9).contact_stiffness
+    1400000000.0
     """
 
     mass: float
@@ -119,6 +133,17 @@ class Drive:
     motor_torque_slope : float
         :math:`\\gamma = dM/d\\dot\\varphi` [N m s/rad] (eq. 4): negative on a natural
         characteristic, zero under ideal torque control, positive is destabilising.
+
+    Examples
+    --------
+    >>> d = Drive(motor_inertia=450.0, wheelset_inertia=250.0, shaft_stiffness=3.0e6,
+    ...           shaft_damping=500.0, motor_torque_slope=-2000.0)
+    >>> d.shaft_stiffness
+    3000000.0
+    >>> Drive(450.0, 250.0, -3.0, 500.0, -2000.0)
+    Traceback (most recent call last):
+    ...
+    railstoch._errors.ParameterError: `shaft_stiffness` must be > 0 [N m/rad], got -3.0
     """
 
     motor_inertia: float
@@ -149,6 +174,16 @@ class Adhesion:
         :math:`\\mu_0` [-], the operating adhesion (connection) coefficient, 0 < μ0 < 1.
     static_wheel_load : float
         :math:`T_0` [N], the static wheel–rail force.
+
+    Examples
+    --------
+    >>> a = Adhesion(creep_slope=2.0, adhesion_coefficient=0.15, static_wheel_load=220725.0)
+    >>> operating_creep(a)  # μ0/β [m/s]
+    0.075
+    >>> Adhesion(creep_slope=2.0, adhesion_coefficient=1.2, static_wheel_load=2e5)
+    Traceback (most recent call last):
+    ...
+    railstoch._errors.ParameterError: `adhesion_coefficient` must be < 1 [-] (μ0 = F_k0/T0), got 1.2
     """
 
     creep_slope: float
@@ -188,7 +223,13 @@ def adhesion_coefficient_from_tractive_effort(tractive_effort, static_wheel_load
 
 
 def operating_creep(adhesion: Adhesion):
-    r"""Operating creep (slip) velocity :math:`r\dot\varphi_{k0} - \dot x_0 = \mu_0/\beta` [m/s] (eq. 2)."""
+    r"""Operating creep (slip) velocity :math:`r\dot\varphi_{k0} - \dot x_0 = \mu_0/\beta` [m/s] (eq. 2).
+
+    Examples
+    --------
+    >>> operating_creep(Adhesion(creep_slope=2.0, adhesion_coefficient=0.15, static_wheel_load=2e5))
+    0.075
+    """
     if adhesion.creep_slope == 0:
         raise ParameterError("`creep_slope` must be > 0 [s/m] for an operating creep to exist")
     return adhesion.adhesion_coefficient / adhesion.creep_slope
@@ -211,6 +252,13 @@ def operating_angular_velocity(adhesion: Adhesion, speed, wheel_radius):
 
 
 def mean_shaft_torque(adhesion: Adhesion, wheel_radius):
-    r"""Mean shaft torque :math:`M_0 = r\mu_0 T_0` [N m] (torque balance before eq. 4)."""
+    r"""Mean shaft torque :math:`M_0 = r\mu_0 T_0` [N m] (torque balance before eq. 4).
+
+    Examples
+    --------
+    >>> a = Adhesion(creep_slope=2.0, adhesion_coefficient=0.15, static_wheel_load=200000.0)
+    >>> round(mean_shaft_torque(a, wheel_radius=0.625), 6)
+    18750.0
+    """
     r = positive("wheel_radius", wheel_radius, "m")
     return r * adhesion.adhesion_coefficient * adhesion.static_wheel_load

@@ -76,6 +76,14 @@ class Scenario:
         Running speeds [m/s].
     source : str
         Where the scenario came from (a file path or ``<default>``).
+
+    Examples
+    --------
+    >>> sc = default_scenario()
+    >>> sc.source, sc.irregularity.name
+    ('<default>', 'german-high')
+    >>> sc.replace(speeds=(50.0,)).speeds, sc.speeds
+    ((50.0,), (10.0, 20.0, 30.0, 40.0))
     """
 
     vehicle: Vehicle
@@ -163,6 +171,19 @@ def parse_scenario(data, *, source="<dict>"):
     ------
     ScenarioError
         Naming the section, key and unit of the first problem found.
+
+    Examples
+    --------
+    >>> import tomllib
+    >>> data = tomllib.loads(DEFAULT_SCENARIO_TOML)
+    >>> data["analysis"]["speeds"] = [25.0]
+    >>> parse_scenario(data, source="edited").speeds
+    (25.0,)
+    >>> del data["drive"]["shaft_stiffness"]
+    >>> parse_scenario(data)
+    Traceback (most recent call last):
+    ...
+    railstoch._errors.ScenarioError: scenario <dict>: missing key [drive] shaft_stiffness [N m/rad]
     """
     where = f"scenario {source}"
     if not isinstance(data, dict):
@@ -203,6 +224,19 @@ def load_scenario(path):
     ------
     ScenarioError
         If the file cannot be read, is not valid TOML, or any value is invalid.
+
+    Examples
+    --------
+    >>> import pathlib, tempfile
+    >>> with tempfile.TemporaryDirectory() as tmp:
+    ...     path = pathlib.Path(tmp) / "loco.toml"
+    ...     _ = path.write_text(DEFAULT_SCENARIO_TOML.replace("german-high", "german-low"), encoding="utf-8")
+    ...     load_scenario(path).irregularity.name
+    'german-low'
+    >>> load_scenario("no-such-file.toml")
+    Traceback (most recent call last):
+    ...
+    railstoch._errors.ScenarioError: scenario no-such-file.toml: cannot read the file (No such file or directory)
     """
     path = Path(path)
     try:

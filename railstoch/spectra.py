@@ -342,6 +342,15 @@ def german_spectrum(level):
     r"""German (ORE B176) vertical profile spectrum, ``level`` "low" or "high".
 
     .. math:: S(\Omega) = \frac{A_v \Omega_c^2}{(\Omega^2 + \Omega_r^2)(\Omega^2 + \Omega_c^2)}
+
+    Examples
+    --------
+    The closed-form variance :math:`\pi A_v\Omega_c / (2\Omega_r(\Omega_r + \Omega_c))`:
+
+    >>> s = german_spectrum("high")
+    >>> a_v, wc, wr = GERMAN_A_V["high"], GERMAN_OMEGA_C, GERMAN_OMEGA_R
+    >>> bool(abs(s.variance() / (math.pi * a_v * wc / (2 * wr * (wr + wc))) - 1) < 1e-9)
+    True
     """
     if level not in GERMAN_A_V:
         raise SpectrumError(f"German spectrum level must be 'low' or 'high', got {level!r}")
@@ -365,6 +374,15 @@ def fra_spectrum(track_class, longest_wavelength):
     :math:`\Omega^2 + \Omega_0^2` and hence an infinite variance; the cut-off at the
     longest wavelength :math:`\lambda_0` [m] makes the profile stationary (the FRA
     fit is stated for 1.524–304.8 m).
+
+    Examples
+    --------
+    Above the cut-off wavenumber :math:`\Omega_0 = 2\pi/\lambda_0` it is the published form:
+
+    >>> s = fra_spectrum(4, longest_wavelength=300.0)
+    >>> published = FRA_K * FRA_A_V_CM2[4] * 1e-4 * FRA_OMEGA_C**2 / (1.0 * (1.0 + FRA_OMEGA_C**2))
+    >>> s.name, bool(abs(s(1.0) / published - 1) < 1e-3)
+    ('fra-4', True)
     """
     if track_class not in FRA_A_V_CM2:
         raise SpectrumError(f"FRA track class must be 1 … 6, got {track_class!r}")
@@ -388,7 +406,13 @@ _REGISTRY = {
 
 
 def spectrum_names():
-    """Names of the registered spectra, in a stable order."""
+    """Names of the registered spectra, in a stable order.
+
+    Examples
+    --------
+    >>> spectrum_names()
+    ('german-low', 'german-high', 'fra-1', 'fra-2', 'fra-3', 'fra-4', 'fra-5', 'fra-6')
+    """
     return tuple(_REGISTRY)
 
 

@@ -50,6 +50,19 @@ def connect_blocks(blocks, *, outputs=None, name="track_vehicle"):
     SignalError
         If two blocks produce the same signal, an input is produced by no block,
         or a requested output does not exist.
+
+    Examples
+    --------
+    The three blocks of :func:`track_vehicle_system`, connected by their signal names:
+
+    >>> from railstoch import default_scenario, drive_model, vertical_model
+    >>> sc = default_scenario()
+    >>> blocks = [sc.irregularity.shaping_filter(20.0),
+    ...           vertical_model(sc.vehicle, sc.track),
+    ...           drive_model(sc.drive, sc.adhesion, sc.vehicle.wheel_radius)]
+    >>> sys = connect_blocks(blocks, outputs=["T", "M"])
+    >>> sys.input_labels, sys.output_labels, sys.nstates
+    (['w'], ['T', 'M'], 9)
     """
     blocks = list(blocks)
     producers = {}

@@ -48,6 +48,16 @@ def vertical_mechanics(vehicle: Vehicle, track: Track, *, name="vertical") -> Me
     Inputs ``u`` [m], ``du`` [m/s], ``ddu`` [m/s²] (rigid contact) or ``u`` only
     (Hertz contact); outputs ``T`` [N], ``z``, ``z_k``, ``z_p`` [m] and
     ``dz``, ``dz_k``, ``dz_p`` [m/s].
+
+    Examples
+    --------
+    >>> from railstoch import default_scenario
+    >>> sc = default_scenario()
+    >>> vertical_mechanics(sc.vehicle, sc.track).inputs
+    ('u', 'du', 'ddu')
+    >>> hertz = Track(sc.track.mass, sc.track.stiffness, sc.track.damping, contact_stiffness=1.4e9)
+    >>> vertical_mechanics(sc.vehicle, hertz).coordinates, vertical_mechanics(sc.vehicle, hertz).inputs
+    (('z', 'z_k', 'z_p'), ('u',))
     """
     m, mk = vehicle.sprung_mass, vehicle.wheelset_mass
     sv, kv = vehicle.suspension_stiffness, vehicle.suspension_damping
