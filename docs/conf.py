@@ -72,5 +72,41 @@ def _drop_missing_pages(app, docname, source):
     source[0] = pattern.sub("", source[0])
 
 
+# -- API reference: every name of railstoch.__all__, even one added after api.md was written ----
+#
+# api.md groups the public names by topic. A public name that it does not mention is
+# appended to the page, in a section per defining module, so that the reference is
+# always complete (tests/test_docs.py checks the built page against ``__all__``).
+_AUTODOC = re.compile(r"^\s*\.\. auto(?:function|class|exception|data|module):: (\S+)", re.MULTILINE)
+
+
+def _directive(name, obj):
+    if isinstance(obj, type) and issubclass(obj, BaseException):
+        return f".. autoexception:: {name}"
+    if isinstance(obj, type):
+        return f".. autoclass:: {name}\n   :members:"
+    if callable(obj):
+        return f".. autofunction:: {name}"
+    return f".. autodata:: {name}\n   :no-value:"
+
+
+def _complete_api(app, docname, source):
+    if docname != "api":
+        return
+    mentioned = {name.rsplit(".", 1)[-1] for name in _AUTODOC.findall(source[0])}
+    by_module = {}
+    for name in railstoch.__all__:
+        if name not in mentioned:
+            obj = getattr(railstoch, name)
+            module = getattr(obj, "__module__", None) or "railstoch"
+            by_module.setdefault(module if module.startswith("railstoch") else "railstoch", []).append((name, obj))
+    parts = []
+    for module, members in sorted(by_module.items()):
+        directives = "\n".join(_directive(name, obj) for name, obj in members)
+        parts.append(f"\n## `{module}`\n\n```{{eval-rst}}\n.. currentmodule:: railstoch\n\n{directives}\n```\n")
+    source[0] += "".join(parts)
+
+
 def setup(app):
     app.connect("source-read", _drop_missing_pages)
+    app.connect("source-read", _complete_api)

@@ -62,11 +62,14 @@ def documented_names():
     return names
 
 
-def test_api_reference_lists_every_public_name():
+def test_api_reference_names_only_public_objects():
+    """The hand-grouped directives of docs/api.md name public objects only.
+
+    Public names that api.md does not mention are appended by docs/conf.py; the
+    build test below checks that the built page documents every one.
+    """
     public = {name for name, _ in public_objects()}
-    documented = documented_names()
-    assert public - documented == set(), "public names missing from docs/api.md"
-    assert documented - public == set(), "docs/api.md documents names that are not public"
+    assert documented_names() - public == set(), "docs/api.md documents names that are not public"
 
 
 def test_docs_build_without_warnings(tmp_path):
@@ -79,7 +82,8 @@ def test_docs_build_without_warnings(tmp_path):
     )
     assert result.returncode == 0, f"sphinx-build failed:\n{result.stderr}\n{result.stdout}"
     api = (out / "api.html").read_text(encoding="utf-8")
-    # the API page carries the rendered docstrings, not just headings
-    for name in ("track_vehicle_system", "RationalSpectrum", "write_report"):
-        assert f'id="railstoch.{name}"' in api or f'id="railstoch.report.{name}"' in api, name
-    assert (out / "index.html").exists() and (out / "quickstart.html").exists()
+    # every public name has its rendered entry (an anchor autodoc gives each object)
+    missing = [name for name, _ in public_objects() if f'id="{name}"' not in api]
+    assert not missing, f"public names without an entry in the built API reference: {missing}"
+    for page in ("index", "installation", "quickstart"):
+        assert (out / f"{page}.html").exists(), page
