@@ -63,6 +63,8 @@ FIGURES = {
 SUMMARY = "summary.md"
 
 _DPI = 110
+#: Largest number of speeds whose PSD curves get a legend entry each.
+_LEGEND_SPEEDS = 8
 
 
 class ReportError(RailstochError):
@@ -203,11 +205,21 @@ def psd_figure(scenario, speeds):
     systems = [track_vehicle_system(scenario, v, outputs=["T", "M"]) for v in speeds]
     omega = frequency_grid(np.concatenate([s.poles() for s in systems]))
     fig, (ax_t, ax_m) = _figure(2, height=6.4)
-    for i, (v, system) in enumerate(zip(speeds, systems)):
-        ax_t.loglog(omega, output_psd(system, "T", omega, sides="one", per="rad"), color=f"C{i}",
-                    label=_speed_label(v))
-        ax_m.loglog(omega, output_psd(system, "M", omega, sides="one", per="rad"), color=f"C{i}",
-                    label=_speed_label(v))
+    # Up to _LEGEND_SPEEDS speeds get a legend; more get a colour scale (a colour bar).
+    many = len(speeds) > _LEGEND_SPEEDS
+    if many:
+        import matplotlib as mpl
+
+        norm = mpl.colors.Normalize(min(speeds), max(speeds))
+        cmap = mpl.colormaps["viridis"]
+        colors = [cmap(norm(v)) for v in speeds]
+    else:
+        colors = [f"C{i}" for i in range(len(speeds))]
+    for v, system, color in zip(speeds, systems, colors):
+        ax_t.loglog(omega, output_psd(system, "T", omega, sides="one", per="rad"), color=color,
+                    label=_speed_label(v), lw=1.0 if many else 1.5)
+        ax_m.loglog(omega, output_psd(system, "M", omega, sides="one", per="rad"), color=color,
+                    label=_speed_label(v), lw=1.0 if many else 1.5)
     contact = "rigid" if scenario.track.contact_stiffness is None else "Hertz"
     ax_t.set_ylabel("S_T(ω) [N²/(rad/s)]")
     ax_m.set_ylabel("S_M(ω) [(N m)²/(rad/s)]")
@@ -219,7 +231,11 @@ def psd_figure(scenario, speeds):
                   transform=ax_t.transAxes, ha="right", va="bottom", fontsize=7.5, color="0.3")
     for ax in (ax_t, ax_m):
         ax.grid(True, which="both", alpha=0.3)
-        ax.legend(fontsize=8)
+        if not many:
+            ax.legend(fontsize=8)
+    if many:
+        bar = fig.colorbar(mpl.cm.ScalarMappable(norm=norm, cmap=cmap), ax=[ax_t, ax_m], shrink=0.8)
+        bar.set_label("speed v [m/s]")
     fig.suptitle(f"Output PSDs, spectrum {scenario.irregularity.name}")
     return fig
 
@@ -325,9 +341,9 @@ def speed_figure(results):
     ax_d.set_title(f"Dynamic factor (level M0 + {k:g}σ_M)")
     kmh = ax_s.secondary_xaxis("top", functions=(lambda v: v * 3.6, lambda v: v / 3.6))
     kmh.set_xlabel("speed [km/h]")
+    ax_s.set_ylim(bottom=0.0)  # a standard deviation: the axis starts at 0
     for ax in (ax_s, ax_d):
         ax.grid(True, alpha=0.3)
-        ax.set_ylim(bottom=min(0.0, ax.get_ylim()[0]) if ax is ax_s else None)
     return fig
 
 

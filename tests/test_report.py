@@ -290,3 +290,12 @@ def test_report_without_results_is_refused(tmp_path):
     with pytest.raises(report.ReportError, match="no results"):
         report.write_report(rs.default_scenario(), [], tmp_path / "r")
     assert leftovers(tmp_path) == []
+
+
+def test_many_speeds_get_a_colour_bar_instead_of_a_legend():
+    speeds = [5.0 + 5.0 * i for i in range(report._LEGEND_SPEEDS + 1)]
+    fig = report.psd_figure(rs.default_scenario(), speeds)
+    ax_t, ax_m, bar = fig.axes
+    assert ax_t.get_legend() is None and ax_m.get_legend() is None
+    assert bar.get_ylabel() == "speed v [m/s]"
+    assert len(ax_m.get_lines()) == len(speeds)
