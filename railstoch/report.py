@@ -404,7 +404,7 @@ def summary_markdown(scenario, results, *, figures=FIGURES):
     >>> sc = default_scenario()
     >>> text = summary_markdown(sc, analyze(sc, [20.0]))
     >>> text.splitlines()[0]
-    '# railstoch analysis of <default>'
+    '# railstoch analysis of `<default>`'
     >>> "| speed v [m/s] |" in text
     True
     """
@@ -414,7 +414,7 @@ def summary_markdown(scenario, results, *, figures=FIGURES):
     spectrum = scenario.irregularity
     contact = "rigid" if scenario.track.contact_stiffness is None else "Hertz"
     lines = [
-        f"# railstoch analysis of {scenario.source}",
+        f"# railstoch analysis of `{scenario.source}`",
         "",
         f"railstoch {__version__}; Lyapunov covariances of the track-filter → vertical → drive model; "
         f"{contact} wheel–rail contact; spectrum `{spectrum.name}`; "
@@ -433,6 +433,7 @@ def summary_markdown(scenario, results, *, figures=FIGURES):
     k = results[0].k if results else 3.0
     lines.append(f"k = {k:g}: d = 1 + kσ_M/M0 (eq. 30); ν⁺ is the Rice rate of up-crossings of M0 + kσ_M.")
     if any(math.isinf(r.sigma_wheel_force) for r in results):
+        lines.append("")
         lines.append("σ_T, σ_Fk = ∞: with rigid contact the wheel force has a white-noise component "
                      "(set `track.contact_stiffness` [N/m] for a Hertz contact).")
     lines += [
@@ -457,9 +458,9 @@ def summary_markdown(scenario, results, *, figures=FIGURES):
         lines.append("")
         lines.append(f"Speeds analysed (command line): {', '.join(f'{r.speed:g}' for r in results)} [m/s].")
     if figures:
-        lines += ["", "## Figures", ""]
+        lines += ["", "## Figures"]
         for name, text in figures.items():
-            lines.append(f"- [{name}]({name}): {text}")
+            lines += ["", f"![{text}]({name})", "", f"`{name}`: {text}"]
     lines.append("")
     return "\n".join(lines)
 

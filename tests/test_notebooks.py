@@ -13,11 +13,10 @@ import json
 import sys
 from pathlib import Path
 
+import nbclient  # the dev extra installs nbclient, nbformat and ipykernel: a missing one is an error
+import nbclient.exceptions
+import nbformat
 import pytest
-
-nbformat = pytest.importorskip("nbformat")
-nbclient = pytest.importorskip("nbclient")
-pytest.importorskip("ipykernel")
 
 NOTEBOOKS = sorted((Path(__file__).resolve().parent.parent / "notebooks").glob("*.ipynb"))
 KERNEL = "railstoch-tests"
