@@ -47,7 +47,11 @@ numpydoc_xref_param_type = False
 html_theme = "alabaster"
 html_title = f"railstoch {release}"
 html_static_path: list[str] = []
-html_theme_options = {"description": "Random dynamic loads in railway traction drives", "fixed_sidebar": True}
+html_theme_options = {
+    "description": "Random dynamic loads in railway traction drives",
+    "fixed_sidebar": True,
+    "page_width": "1180px",  # room for the 100-column code and tables
+}
 
 # -- Pages written by several people: leave a page out of the toctree while it does not exist ----
 #

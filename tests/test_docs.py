@@ -87,3 +87,18 @@ def test_docs_build_without_warnings(tmp_path):
     assert not missing, f"public names without an entry in the built API reference: {missing}"
     for page in ("index", "installation", "quickstart"):
         assert (out / f"{page}.html").exists(), page
+
+
+def test_python_blocks_of_the_quick_start_run(tmp_path, monkeypatch):
+    """The Python snippets of the quick start run as written (in a temp dir)."""
+    page = "quickstart.md"
+    import matplotlib
+
+    matplotlib.use("Agg")
+    monkeypatch.chdir(tmp_path)
+    text = (DOCS / page).read_text(encoding="utf-8")
+    blocks = re.findall(r"^```python\n(.*?)^```", text, re.MULTILINE | re.DOTALL)
+    assert len(blocks) >= 2, "the quick start lost its Python examples"
+    namespace = {}
+    for block in blocks:
+        exec(compile(block, f"{page}:python", "exec"), namespace)  # noqa: S102 - our own docs
