@@ -103,16 +103,18 @@ def _spectrum_corners(spectrum):
     return corners[np.isfinite(corners) & (corners > 0)]
 
 
-def frequency_grid(poles, *, points_per_decade=60, below=30.0, above=30.0):
-    """A logarithmic grid [rad/s] spanning the given poles with margins.
+def frequency_grid(poles, *, points_per_decade=100, below=30.0, above=30.0):
+    r"""A logarithmic grid [rad/s] spanning the given poles with margins.
 
     Parameters
     ----------
     poles : array_like
         Poles [1/s]; their moduli set the range.
     points_per_decade : int
-        Resolution; 60 resolves a resonance of damping ratio 0.02 (half-power width
-        0.04 of the natural frequency, about one point per 0.017 decade).
+        Resolution. The half-power band of a resonance of damping ratio
+        :math:`\zeta` is about :math:`2\zeta/\ln 10 = 0.87\zeta` decades wide, so the
+        default spacing of 0.01 decade puts a point inside the band of every
+        resonance with :math:`\zeta > 0.012`.
     below, above : float
         Factors below the slowest and above the fastest pole modulus.
 

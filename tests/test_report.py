@@ -229,7 +229,7 @@ def test_bode_figure_is_drawn_by_python_control():
 def test_psd_figure_range_holds_the_torque_variance():
     """The plotted frequency range of M̃ holds its whole variance.
 
-    The trapezoid rule over the plotted PSD (in ln ω, 60 points per decade) must give
+    The trapezoid rule over the plotted PSD (in ln ω, 100 points per decade) must give
     the Lyapunov σ_M²: if the range cut off a resonance or the grid missed a peak,
     the integral would fall short by far more than the tolerance.
     """
@@ -240,10 +240,12 @@ def test_psd_figure_range_holds_the_torque_variance():
     omega, psd = np.asarray(line.get_xdata()), np.asarray(line.get_ydata())
     integral = np.trapezoid(psd * omega, np.log(omega))
     variance = rs.covariance(rs.track_vehicle_system(sc, speed, outputs=["M"])).variance("M")
-    # Trapezoid error on a lightly damped resonance with ~0.017-decade spacing is
-    # of order 1e-3 relative; the tails beyond 30× the extreme poles hold < 1e-3
-    # (they fall at least as ω² below and ω⁻² above). 1 % bounds both with margin.
-    assert integral == pytest.approx(variance, rel=1e-2)
+    # Beyond the plotted range (30× below the slowest and above the fastest pole) the
+    # PSD rises as ω² below and falls as ω⁻⁴ above the drive modes: the tails hold
+    # about S(ω_max) ω_max / 3 ≈ 1e-9 of the variance, and the trapezoid rule in ln ω
+    # on this smooth integrand errs by less. 1e-6 leaves a wide margin; a missed
+    # resonance or a cut-off inside the band would cost more than 1e-2.
+    assert integral == pytest.approx(variance, rel=1e-6)
 
 
 def test_rigid_contact_wheel_force_psd_is_flat_at_high_frequency():
@@ -261,8 +263,9 @@ def test_rigid_contact_wheel_force_psd_is_flat_at_high_frequency():
     d_ddu = float(filt.D[filt.output_labels.index("ddu"), 0])
     plateau = (mk * mp / (mk + mp) * d_ddu) ** 2 / math.pi
     # At the last plotted frequency (30× the fastest pole) the remaining dynamic part
-    # is of relative order (|p|/ω)² ≈ 1e-3; 1 % is a safe bound.
-    assert psd_tail == pytest.approx(plateau, rel=1e-2)
+    # is of relative order (|p|/ω)² = 1/900 ≈ 1.1e-3; 5e-3 allows a coefficient of
+    # up to about 4 on that term.
+    assert psd_tail == pytest.approx(plateau, rel=5e-3)
 
 
 def test_spectrum_figure_names_its_standard_and_units():
