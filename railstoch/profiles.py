@@ -72,6 +72,13 @@ class TrackProfile:
         :math:`\sum S(\Omega_k)\Delta\Omega` (exact mean square of this
         realisation), or :math:`\int_0^\infty S\,d\Omega` (filtered; the sample
         variance then scatters around it).
+
+    Examples
+    --------
+    >>> import railstoch as rs
+    >>> p = filtered_profile(rs.get_spectrum("german-high"), 100.0, 0.5, rng=0)
+    >>> isinstance(p, TrackProfile), p.method, p.spacing, p.height.shape == p.distance.shape
+    (True, 'filtered', 0.5, True)
     """
 
     distance: np.ndarray

@@ -205,6 +205,15 @@ class DiscreteNoiseModel:
     step_mean_rows : ndarray
         Indices in ``outputs`` of the step means, in the order of the rows
         ``n …`` of ``joint_factor``.
+
+    Examples
+    --------
+    >>> import control as ct
+    >>> model = discretize(ct.ss([[-2.0]], [[1.0]], [[1.0]], [[0.0]], inputs=["w"], outputs=["x"]), 0.5)
+    >>> isinstance(model, DiscreteNoiseModel), model.outputs, model.dt
+    (True, ('x',), 0.5)
+    >>> bool(np.isclose(model.transition[0, 0], math.exp(-2.0 * 0.5)))  # Φ = exp(A Δt)
+    True
     """
 
     dt: float
@@ -495,6 +504,16 @@ class Realisation:
     record_variance : dict
         Exact variance of each recorded value (Lyapunov for point outputs); empty
         for a deterministic (profile) response.
+
+    Examples
+    --------
+    >>> import control as ct
+    >>> sys = ct.ss([[-2.0]], [[1.0]], [[1.0]], [[0.0]], inputs=["w"], outputs=["x"])
+    >>> rec = simulate(sys, dt=0.01, n_steps=1000, rng=0)
+    >>> rec.values.shape, rec.outputs, rec["x"].shape
+    ((1000, 1), ('x',), (1000,))
+    >>> round(float(rec.record_variance["x"]), 12)  # Lyapunov: 1/(2·2)
+    0.25
     """
 
     time: np.ndarray
@@ -542,6 +561,19 @@ def iter_simulate(system, *, dt=None, duration=None, n_steps=None, outputs=None,
     ------
     Realisation
         Consecutive blocks of the record.
+
+    Examples
+    --------
+    The blocks concatenate to the record of :func:`simulate` with the same ``rng``:
+
+    >>> import control as ct
+    >>> sys = ct.ss([[-2.0]], [[1.0]], [[1.0]], [[0.0]], inputs=["w"], outputs=["x"])
+    >>> blocks = list(iter_simulate(sys, dt=0.01, n_steps=1000, rng=5, chunk_size=300))
+    >>> [len(b.time) for b in blocks]
+    [300, 300, 300, 100]
+    >>> whole = simulate(sys, dt=0.01, n_steps=1000, rng=5)
+    >>> bool(np.allclose(np.concatenate([b["x"] for b in blocks]), whole["x"]))
+    True
     """
     if chunk_size is None or isinstance(chunk_size, bool) or not isinstance(chunk_size, (int, np.integer)) \
             or chunk_size < 1:
