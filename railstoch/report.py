@@ -228,7 +228,9 @@ def psd_figure(scenario, speeds):
     ax_m.set_xlabel("angular frequency ω [rad/s]")
     ax_t.set_title(f"Wheel–rail force fluctuation T̃, one-sided ({contact} contact)")
     ax_m.set_title("Shaft-torque fluctuation M̃, one-sided")
-    if scenario.track.contact_stiffness is None:
+    # The note only where T̃ really has a white-noise part (a direct term from w).
+    white = any(np.any(np.asarray(sys_.D)[sys_.output_labels.index("T")] != 0) for sys_ in systems)
+    if white:
         ax_t.text(0.99, 0.04, "flat tail: T̃ ∝ ü at high ω, white for an Ω⁻⁴ spectrum (σ_T = ∞)",
                   transform=ax_t.transAxes, ha="right", va="bottom", fontsize=7.5, color="0.3")
     for ax in (ax_t, ax_m):

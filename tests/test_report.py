@@ -302,3 +302,20 @@ def test_many_speeds_get_a_colour_bar_instead_of_a_legend():
     assert ax_t.get_legend() is None and ax_m.get_legend() is None
     assert bar.get_ylabel() == "speed v [m/s]"
     assert len(ax_m.get_lines()) == len(speeds)
+
+
+def test_white_tail_note_only_where_the_wheel_force_is_white():
+    """The 'flat tail' note belongs to rigid contact under an Ω⁻⁴ spectrum only.
+
+    A spectrum falling as Ω⁻⁶ makes ü a finite signal: T̃ has no white part and
+    its PSD falls at high frequency, so the note would be wrong there.
+    """
+
+    def notes(fig):
+        return [t.get_text() for t in fig.axes[0].texts if "flat tail" in t.get_text()]
+
+    sc = rs.default_scenario()
+    assert notes(report.psd_figure(sc, [20.0]))
+    steep = sc.replace(irregularity=rs.RationalSpectrum([1e-7], [1e-4, 0.2, 1.0, 0.5], name="custom"))
+    assert not notes(report.psd_figure(steep, [20.0]))
+    assert not notes(report.psd_figure(hertz_scenario(), [20.0]))
