@@ -76,3 +76,13 @@ def test_console_script_entry_point_runs():
     proc = subprocess.run([sys.executable, "-m", "railstoch", "analyze", "--speeds", "-1"],
                           capture_output=True, text=True, timeout=120)
     assert proc.returncode == 2 and proc.stdout == "" and "Traceback" not in proc.stderr
+
+
+def test_a_speed_range_runs_the_batched_engine_with_the_same_results(capsys):
+    # '10:40:10' is a sweep (batched study engine), '10,20,30,40' a list (Lyapunov per speed);
+    # the two routes agree to ~1e-11 (docs/studies.md), asserted at 1e-9.
+    _, ranged, _ = run(capsys, "analyze", "--json", "--speeds", "10:40:10")
+    _, listed, _ = run(capsys, "analyze", "--json", "--speeds", "10,20,30,40")
+    for a, b in zip(json.loads(ranged)["results"], json.loads(listed)["results"]):
+        assert a["speed"] == b["speed"]
+        assert a["sigma_shaft_torque"] == pytest.approx(b["sigma_shaft_torque"], rel=1e-9)

@@ -67,7 +67,10 @@ def run(args):
         from ..report import check_report_directory
 
         check_report_directory(args.out)  # fail before the computation, not after it
-    results = analyze(scenario, speeds)
+    # A range is a sweep: the batched engine evaluates it at once (same variances to ~1e-11);
+    # listed speeds are solved one Lyapunov equation each.
+    method = "batched" if args.speeds and ":" in args.speeds else "lyapunov"
+    results = analyze(scenario, speeds, method=method)
     if args.out is not None:
         from ..report import write_report
 
