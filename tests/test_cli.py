@@ -27,13 +27,13 @@ def test_default_table_has_units_and_one_row_per_speed(capsys):
 
 
 def test_json_is_one_object_matching_the_library(capsys):
-    status, out, err = run(capsys, "analyze", "--json", "--speeds", "10:30:10")
+    status, out, err = run(capsys, "analyze", "--json", "--speeds", "10,20,30")
     assert status == 0
     data = json.loads(out)  # exactly one JSON document, nothing else on stdout
     assert [r["speed"] for r in data["results"]] == [10.0, 20.0, 30.0]
     expected = rs.analyze(rs.default_scenario(), [20.0])[0]
     row = data["results"][1]
-    assert row["sigma_shaft_torque"] == expected.sigma_shaft_torque
+    assert row["sigma_shaft_torque"] == expected.sigma_shaft_torque  # the same Lyapunov solve
     assert row["mean_shaft_torque"] == expected.mean_shaft_torque
     assert row["dynamic_factor"] == pytest.approx(1 + 3 * row["sigma_shaft_torque"] / row["mean_shaft_torque"])
     assert row["sigma_wheel_force"] is None  # infinite with rigid contact
