@@ -7,10 +7,10 @@ arrays and turns its results into tables.
 Three steps (documented with their derivations in ``docs/studies.md``):
 
 1. :func:`vertical_arrays` and :func:`drive_arrays` give the matrices
-   :math:`M, K, S, B, C_q, C_v, C_a, D` of the mechanical models for all cases at once.
-   They follow :func:`railstoch.vertical.vertical_mechanics` and
-   :func:`railstoch.drive.drive_mechanics` entry by entry; the test suite checks
-   them against those functions, the single source of the models, for random cases.
+   :math:`M, K, S, B, C_q, C_v, C_a, D` of the mechanical models for all cases at once,
+   by calling the model functions :func:`railstoch.vertical.vertical_matrices` and
+   :func:`railstoch.drive.drive_matrices` with array parameters: the equations are
+   written once, for one case and for many.
 2. :func:`block_transfer` turns a batch of mechanical models into the transfer
    polynomials of each output, :math:`N_y(s)/\Delta(s)`, by Cramer's rule on the
    polynomial matrix :math:`P(s) = s^2 M + s K + S` (a cyclic coordinate's column is
@@ -22,6 +22,8 @@ Three steps (documented with their derivations in ``docs/studies.md``):
 from __future__ import annotations
 
 import numpy as np
+
+from . import drive, vertical
 
 __all__ = [
     "BlockArrays",
@@ -55,78 +57,45 @@ def _zeros(n_cases, *shape):
     return np.zeros((n_cases, *shape))
 
 
-# -- step 1: the model matrices, following vertical.py and drive.py entry by entry ----------
+# -- step 1: the model matrices, from the model functions themselves --------------------------
 
-VERTICAL_OUTPUTS = ("T", "z", "z_k", "z_p", "dz", "dz_k", "dz_p")
-DRIVE_OUTPUTS = ("M", "M_total", "F_k", "omega", "omega_k", "twist")
+VERTICAL_OUTPUTS = tuple(name for name, _ in vertical.OUTPUTS)
+DRIVE_OUTPUTS = tuple(name for name, _ in drive.OUTPUTS)
+
+
+def _block(data, n_cases):
+    # A matrix whose entries are all constants comes back without the case axis: add it.
+    arrays = {key: np.broadcast_to(data[key], (n_cases, *np.shape(data[key])[-2:])).copy()
+              for key in ("mass", "damping", "stiffness", "input_matrix", "cq", "cv", "ca", "feedthrough")}
+    n = arrays["stiffness"].shape[-1]
+    cyclic = [i for i in range(n) if not np.any(arrays["stiffness"][..., :, i]) and not np.any(arrays["cq"][..., :, i])]
+    return BlockArrays(**arrays, outputs=data["outputs"], inputs=data["inputs"], cyclic=cyclic)
+
+
+def _column(p, key, n_cases):
+    return np.broadcast_to(np.asarray(p[key], dtype=float), (n_cases,))
 
 
 def vertical_arrays(p, n_cases, hertz):
-    """Batched matrices of :func:`railstoch.vertical.vertical_mechanics`.
+    """Batched matrices of :func:`railstoch.vertical.vertical_mechanics`, from
+    :func:`railstoch.vertical.vertical_matrices` (the same equations, array parameters).
 
     ``p`` maps ``"vehicle.sprung_mass"`` … to arrays of shape (N,).
     """
-    m, mk = p["vehicle.sprung_mass"], p["vehicle.wheelset_mass"]
-    sv, kv = p["vehicle.suspension_stiffness"], p["vehicle.suspension_damping"]
-    mp, sp, kp = p["track.mass"], p["track.stiffness"], p["track.damping"]
-    N = n_cases
-    if not hertz:
-        M, K, S = _zeros(N, 2, 2), _zeros(N, 2, 2), _zeros(N, 2, 2)
-        M[:, 0, 0], M[:, 1, 1] = m, mk + mp
-        K[:, 0, 0], K[:, 0, 1], K[:, 1, 0], K[:, 1, 1] = kv, -kv, -kv, kv + kp
-        S[:, 0, 0], S[:, 0, 1], S[:, 1, 0], S[:, 1, 1] = sv, -sv, -sv, sv + sp
-        B = _zeros(N, 2, 3)
-        B[:, 1, 0], B[:, 1, 1], B[:, 1, 2] = sp, kp, mp
-        cq, cv, ca, d = _zeros(N, 7, 2), _zeros(N, 7, 2), _zeros(N, 7, 2), _zeros(N, 7, 3)
-        cq[:, 0, 0], cq[:, 0, 1], cv[:, 0, 0], cv[:, 0, 1], ca[:, 0, 1] = -sv, sv, -kv, kv, mk   # T
-        cq[:, 1, 0] = 1.0                                                                         # z
-        cq[:, 2, 1] = 1.0                                                                         # z_k
-        cq[:, 3, 1], d[:, 3, 0] = 1.0, -1.0                                                       # z_p
-        cv[:, 4, 0] = 1.0                                                                         # dz
-        cv[:, 5, 1] = 1.0                                                                         # dz_k
-        cv[:, 6, 1], d[:, 6, 1] = 1.0, -1.0                                                       # dz_p
-        inputs = ("u", "du", "ddu")
-    else:
-        kh = p["track.contact_stiffness"]
-        M, K, S = _zeros(N, 3, 3), _zeros(N, 3, 3), _zeros(N, 3, 3)
-        M[:, 0, 0], M[:, 1, 1], M[:, 2, 2] = m, mk, mp
-        K[:, 0, 0], K[:, 0, 1], K[:, 1, 0], K[:, 1, 1], K[:, 2, 2] = kv, -kv, -kv, kv, kp
-        S[:, 0, 0], S[:, 0, 1], S[:, 1, 0], S[:, 1, 1] = sv, -sv, -sv, sv + kh
-        S[:, 1, 2], S[:, 2, 1], S[:, 2, 2] = -kh, -kh, sp + kh
-        B = _zeros(N, 3, 1)
-        B[:, 1, 0], B[:, 2, 0] = kh, -kh
-        cq, cv, ca, d = _zeros(N, 7, 3), _zeros(N, 7, 3), _zeros(N, 7, 3), _zeros(N, 7, 1)
-        cq[:, 0, 1], cq[:, 0, 2], d[:, 0, 0] = -kh, kh, kh                                       # T
-        cq[:, 1, 0], cq[:, 2, 1], cq[:, 3, 2] = 1.0, 1.0, 1.0                                     # z, z_k, z_p
-        cv[:, 4, 0], cv[:, 5, 1], cv[:, 6, 2] = 1.0, 1.0, 1.0                                     # dz, dz_k, dz_p
-        inputs = ("u",)
-    return BlockArrays(mass=M, damping=K, stiffness=S, input_matrix=B, cq=cq, cv=cv, ca=ca, feedthrough=d,
-                       outputs=VERTICAL_OUTPUTS, inputs=inputs, cyclic=())
+    keys = ("vehicle.sprung_mass", "vehicle.wheelset_mass", "vehicle.suspension_stiffness",
+            "vehicle.suspension_damping", "track.mass", "track.stiffness", "track.damping")
+    args = [_column(p, key, n_cases) for key in keys]
+    kh = _column(p, "track.contact_stiffness", n_cases) if hertz else None
+    return _block(vertical.vertical_matrices(*args, kh), n_cases)
 
 
 def drive_arrays(p, n_cases):
-    """Batched matrices of :func:`railstoch.drive.drive_mechanics`."""
-    th, thk = p["drive.motor_inertia"], p["drive.wheelset_inertia"]
-    sc, kc, gamma = p["drive.shaft_stiffness"], p["drive.shaft_damping"], p["drive.motor_torque_slope"]
-    mu0, t0, beta = p["adhesion.adhesion_coefficient"], p["adhesion.static_wheel_load"], p["adhesion.creep_slope"]
-    r = p["vehicle.wheel_radius"]
-    creep_damping = t0 * beta * r**2
-    N = n_cases
-    M, K, S = _zeros(N, 2, 2), _zeros(N, 2, 2), _zeros(N, 2, 2)
-    M[:, 0, 0], M[:, 0, 1], M[:, 1, 1] = th, th, thk
-    K[:, 0, 0], K[:, 0, 1], K[:, 1, 0], K[:, 1, 1] = kc - gamma, -gamma, -kc, creep_damping
-    S[:, 0, 0], S[:, 1, 0] = sc, -sc
-    B = _zeros(N, 2, 1)
-    B[:, 1, 0] = -mu0 * r
-    cq, cv, ca, d = _zeros(N, 6, 2), _zeros(N, 6, 2), _zeros(N, 6, 2), _zeros(N, 6, 1)
-    cq[:, 0, 0] = sc                                   # M
-    cq[:, 1, 0], cv[:, 1, 0] = sc, kc                  # M_total
-    cv[:, 2, 1], d[:, 2, 0] = t0 * beta * r, mu0       # F_k
-    cv[:, 3, 0], cv[:, 3, 1] = 1.0, 1.0                # omega
-    cv[:, 4, 1] = 1.0                                  # omega_k
-    cq[:, 5, 0] = 1.0                                  # twist
-    return BlockArrays(mass=M, damping=K, stiffness=S, input_matrix=B, cq=cq, cv=cv, ca=ca, feedthrough=d,
-                       outputs=DRIVE_OUTPUTS, inputs=("T",), cyclic=(1,))
+    """Batched matrices of :func:`railstoch.drive.drive_mechanics`, from
+    :func:`railstoch.drive.drive_matrices`."""
+    keys = ("drive.motor_inertia", "drive.wheelset_inertia", "drive.shaft_stiffness", "drive.shaft_damping",
+            "drive.motor_torque_slope", "adhesion.adhesion_coefficient", "adhesion.static_wheel_load",
+            "adhesion.creep_slope", "vehicle.wheel_radius")
+    return _block(drive.drive_matrices(*[_column(p, key, n_cases) for key in keys]), n_cases)
 
 
 def block_statespace(block):

@@ -35,10 +35,54 @@ Substituting :math:`\Phi = \theta + \Phi_k`:
 
 from __future__ import annotations
 
-from .mechanics import MechanicalModel, OutputEquation, to_statespace
+from .mechanics import MechanicalModel, stack_matrix, to_statespace
 from .parameters import Adhesion, Drive
 
-__all__ = ["drive_mechanics", "drive_model"]
+__all__ = ["drive_matrices", "drive_mechanics", "drive_model"]
+
+
+#: Outputs of the drive model and their units, in the order of the output matrices.
+OUTPUTS = (("M", "N m"), ("M_total", "N m"), ("F_k", "N"), ("omega", "rad/s"), ("omega_k", "rad/s"),
+           ("twist", "rad"))
+
+
+def drive_matrices(th, thk, sc, kc, gamma, mu0, t0, beta, r):
+    r"""Matrices of the drive model in the coordinates ``[twist, phi_k]``, the single
+    source of its equations.
+
+    Parameters are :math:`\Theta, \Theta_k` [kg m²], :math:`s_c` [N m/rad],
+    :math:`k_c, \gamma` [N m s/rad], :math:`\mu_0` [-], :math:`T_0` [N],
+    :math:`\beta` [s/m] and :math:`r` [m], each a scalar or an array of one common
+    shape (N,); the matrices then have the case index first.
+
+    Returns
+    -------
+    dict
+        As :func:`railstoch.vertical.vertical_matrices`.
+
+    Examples
+    --------
+    >>> d = drive_matrices(450.0, 250.0, 3e6, 500.0, -2000.0, 0.15, 2e5, 2.0, 0.625)
+    >>> d["stiffness"].tolist()
+    [[3000000.0, 0.0], [-3000000.0, 0.0]]
+    """
+    o, i = 0.0, 1.0
+    creep_damping = t0 * beta * r**2  # [N m s/rad]
+    data = dict(
+        coordinates=("twist", "phi_k"), velocities=("dtwist", "omega_k"), inputs=("T",),
+        mass=stack_matrix([[th, th], [o, thk]]),
+        damping=stack_matrix([[kc - gamma, -gamma], [-kc, creep_damping]]),
+        stiffness=stack_matrix([[sc, o], [-sc, o]]),
+        input_matrix=stack_matrix([[o], [-mu0 * r]]),
+        #                  M        M_total  F_k            omega   omega_k  twist
+        cq=stack_matrix([[sc, o], [sc, o], [o, o], [o, o], [o, o], [i, o]]),
+        cv=stack_matrix([[o, o], [kc, o], [o, t0 * beta * r], [i, i], [o, i], [o, o]]),
+        ca=stack_matrix([[o, o]] * 6),
+        feedthrough=stack_matrix([[o], [o], [mu0], [o], [o], [o]]),
+    )
+    data["outputs"] = tuple(name for name, _ in OUTPUTS)
+    data["units"] = tuple(unit for _, unit in OUTPUTS)
+    return data
 
 
 def drive_mechanics(drive: Drive, adhesion: Adhesion, wheel_radius: float, *, name="drive") -> MechanicalModel:
@@ -59,29 +103,12 @@ def drive_mechanics(drive: Drive, adhesion: Adhesion, wheel_radius: float, *, na
     >>> m.coordinates, m.inputs, m.cyclic_coordinates()
     (('twist', 'phi_k'), ('T',), [1])
     """
-    th, thk = drive.motor_inertia, drive.wheelset_inertia
-    sc, kc, gamma = drive.shaft_stiffness, drive.shaft_damping, drive.motor_torque_slope
-    mu0, t0, beta = adhesion.adhesion_coefficient, adhesion.static_wheel_load, adhesion.creep_slope
-    r = wheel_radius
-    creep_damping = t0 * beta * r**2  # [N m s/rad]
-    return MechanicalModel(
-        name=name,
-        coordinates=("twist", "phi_k"),
-        velocities=("dtwist", "omega_k"),
-        inputs=("T",),
-        mass=[[th, th], [0.0, thk]],
-        damping=[[kc - gamma, -gamma], [-kc, creep_damping]],
-        stiffness=[[sc, 0.0], [-sc, 0.0]],
-        input_matrix=[[0.0], [-mu0 * r]],
-        outputs=(
-            OutputEquation("M", "N m", displacement=(sc, 0.0)),
-            OutputEquation("M_total", "N m", displacement=(sc, 0.0), velocity=(kc, 0.0)),
-            OutputEquation("F_k", "N", velocity=(0.0, t0 * beta * r), feedthrough=(mu0,)),
-            OutputEquation("omega", "rad/s", velocity=(1.0, 1.0)),
-            OutputEquation("omega_k", "rad/s", velocity=(0.0, 1.0)),
-            OutputEquation("twist", "rad", displacement=(1.0, 0.0)),
-        ),
+    data = drive_matrices(
+        drive.motor_inertia, drive.wheelset_inertia, drive.shaft_stiffness, drive.shaft_damping,
+        drive.motor_torque_slope, adhesion.adhesion_coefficient, adhesion.static_wheel_load,
+        adhesion.creep_slope, wheel_radius,
     )
+    return MechanicalModel.from_matrices(name, data)
 
 
 def drive_model(drive: Drive, adhesion: Adhesion, wheel_radius: float, *, name="drive"):

@@ -37,6 +37,25 @@ from ._errors import SignalError
 __all__ = ["OutputEquation", "MechanicalModel", "to_statespace", "frequency_response"]
 
 
+def stack_matrix(rows):
+    """A matrix from nested rows whose entries are scalars or arrays of one common shape.
+
+    Returns shape ``(*shape, len(rows), len(rows[0]))``: a plain matrix for scalar
+    entries, a batch of matrices (case index first) for array entries. The model
+    functions write their matrices once with it, for one case and for many.
+
+    Examples
+    --------
+    >>> stack_matrix([[1.0, 0.0], [0.0, 2.0]]).shape
+    (2, 2)
+    >>> stack_matrix([[np.array([1.0, 3.0]), 0.0]]).shape
+    (2, 1, 2)
+    """
+    entries = np.broadcast_arrays(*[np.asarray(e, dtype=float) for row in rows for e in row])
+    return np.stack(entries, axis=-1).reshape(*entries[0].shape, len(rows), len(rows[0]))
+
+
+
 @dataclasses.dataclass(frozen=True)
 class OutputEquation:
     r"""One output :math:`y = c_q\cdot q + c_v\cdot\dot q + c_a\cdot\ddot q + d\cdot r`.
@@ -134,6 +153,20 @@ class MechanicalModel:
             raise SignalError(f"{self.name}: output names must be unique, got {names}")
         if np.linalg.cond(self.mass) > 1e12:
             raise SignalError(f"{self.name}: the mass matrix is singular")
+
+    @classmethod
+    def from_matrices(cls, name, data):
+        """A model from the dict of a model function (``coordinates``, ``velocities``,
+        ``inputs``, ``outputs``, ``units``, ``mass``, ``damping``, ``stiffness``,
+        ``input_matrix``, ``cq``, ``cv``, ``ca``, ``feedthrough``) for one case."""
+        outputs = tuple(
+            OutputEquation(y, unit, tuple(data["cq"][i]), tuple(data["cv"][i]), tuple(data["ca"][i]),
+                           tuple(data["feedthrough"][i]))
+            for i, (y, unit) in enumerate(zip(data["outputs"], data["units"]))
+        )
+        return cls(name=name, coordinates=data["coordinates"], velocities=data["velocities"],
+                   inputs=data["inputs"], mass=data["mass"], damping=data["damping"],
+                   stiffness=data["stiffness"], input_matrix=data["input_matrix"], outputs=outputs)
 
     def output_matrices(self):
         """Stacked :math:`C_q, C_v, C_a, D` of the outputs, zeros where omitted."""

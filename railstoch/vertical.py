@@ -34,12 +34,68 @@ under an :math:`\Omega^{-4}` spectrum its variance is infinite.
 
 from __future__ import annotations
 
-import numpy as np
-
-from .mechanics import MechanicalModel, OutputEquation, to_statespace
+from .mechanics import MechanicalModel, stack_matrix, to_statespace
 from .parameters import Track, Vehicle
 
-__all__ = ["vertical_mechanics", "vertical_model"]
+__all__ = ["vertical_matrices", "vertical_mechanics", "vertical_model"]
+
+
+#: Outputs of the vertical model and their units, in the order of the output matrices.
+OUTPUTS = (("T", "N"), ("z", "m"), ("z_k", "m"), ("z_p", "m"), ("dz", "m/s"), ("dz_k", "m/s"), ("dz_p", "m/s"))
+
+
+def vertical_matrices(m, mk, sv, kv, mp, sp, kp, kh=None):
+    """Matrices of the vertical model, the single source of its equations.
+
+    Parameters are :math:`m, m_k` [kg], :math:`s_v` [N/m], :math:`k_v` [N s/m],
+    :math:`m_p` [kg], :math:`s_p` [N/m], :math:`k_p` [N s/m] and :math:`k_H` [N/m]
+    (``None``: rigid contact), each a scalar or an array of one common shape (N,);
+    the matrices then have the case index first (the batched study engine uses
+    this).
+
+    Returns
+    -------
+    dict
+        ``coordinates``, ``velocities``, ``inputs``, ``outputs``, ``units`` and the
+        arrays ``mass``, ``damping``, ``stiffness``, ``input_matrix``, ``cq``,
+        ``cv``, ``ca``, ``feedthrough`` of :class:`~railstoch.mechanics.MechanicalModel`.
+
+    Examples
+    --------
+    >>> d = vertical_matrices(2e4, 2.5e3, 2e6, 4e4, 300.0, 1e8, 1e5)
+    >>> d["inputs"], d["mass"].tolist()
+    (('u', 'du', 'ddu'), [[20000.0, 0.0], [0.0, 2800.0]])
+    """
+    o, i = 0.0, 1.0
+    if kh is None:
+        data = dict(
+            coordinates=("z", "z_k"), velocities=("dz", "dz_k"), inputs=("u", "du", "ddu"),
+            mass=stack_matrix([[m, o], [o, mk + mp]]),
+            damping=stack_matrix([[kv, -kv], [-kv, kv + kp]]),
+            stiffness=stack_matrix([[sv, -sv], [-sv, sv + sp]]),
+            input_matrix=stack_matrix([[o, o, o], [sp, kp, mp]]),
+            #      T        z  z_k z_p dz dz_k dz_p
+            cq=stack_matrix([[-sv, sv], [i, o], [o, i], [o, i], [o, o], [o, o], [o, o]]),
+            cv=stack_matrix([[-kv, kv], [o, o], [o, o], [o, o], [i, o], [o, i], [o, i]]),
+            ca=stack_matrix([[o, mk], [o, o], [o, o], [o, o], [o, o], [o, o], [o, o]]),
+            feedthrough=stack_matrix([[o, o, o], [o, o, o], [o, o, o], [-i, o, o],
+                                      [o, o, o], [o, o, o], [o, -i, o]]),
+        )
+    else:
+        data = dict(
+            coordinates=("z", "z_k", "z_p"), velocities=("dz", "dz_k", "dz_p"), inputs=("u",),
+            mass=stack_matrix([[m, o, o], [o, mk, o], [o, o, mp]]),
+            damping=stack_matrix([[kv, -kv, o], [-kv, kv, o], [o, o, kp]]),
+            stiffness=stack_matrix([[sv, -sv, o], [-sv, sv + kh, -kh], [o, -kh, sp + kh]]),
+            input_matrix=stack_matrix([[o], [kh], [-kh]]),
+            cq=stack_matrix([[o, -kh, kh], [i, o, o], [o, i, o], [o, o, i], [o, o, o], [o, o, o], [o, o, o]]),
+            cv=stack_matrix([[o, o, o], [o, o, o], [o, o, o], [o, o, o], [i, o, o], [o, i, o], [o, o, i]]),
+            ca=stack_matrix([[o, o, o]] * 7),
+            feedthrough=stack_matrix([[kh], [o], [o], [o], [o], [o], [o]]),
+        )
+    data["outputs"] = tuple(name for name, _ in OUTPUTS)
+    data["units"] = tuple(unit for _, unit in OUTPUTS)
+    return data
 
 
 def vertical_mechanics(vehicle: Vehicle, track: Track, *, name="vertical") -> MechanicalModel:
@@ -53,55 +109,14 @@ def vertical_mechanics(vehicle: Vehicle, track: Track, *, name="vertical") -> Me
     --------
     >>> from railstoch import default_scenario
     >>> sc = default_scenario()
-    >>> vertical_mechanics(sc.vehicle, sc.track).inputs
-    ('u', 'du', 'ddu')
-    >>> hertz = Track(sc.track.mass, sc.track.stiffness, sc.track.damping, contact_stiffness=1.4e9)
-    >>> vertical_mechanics(sc.vehicle, hertz).coordinates, vertical_mechanics(sc.vehicle, hertz).inputs
-    (('z', 'z_k', 'z_p'), ('u',))
+    >>> vertical_mechanics(sc.vehicle, sc.track).coordinates
+    ('z', 'z_k')
     """
-    m, mk = vehicle.sprung_mass, vehicle.wheelset_mass
-    sv, kv = vehicle.suspension_stiffness, vehicle.suspension_damping
-    mp, sp, kp = track.mass, track.stiffness, track.damping
-    if track.contact_stiffness is None:
-        return MechanicalModel(
-            name=name,
-            coordinates=("z", "z_k"),
-            velocities=("dz", "dz_k"),
-            inputs=("u", "du", "ddu"),
-            mass=[[m, 0.0], [0.0, mk + mp]],
-            damping=[[kv, -kv], [-kv, kv + kp]],
-            stiffness=[[sv, -sv], [-sv, sv + sp]],
-            input_matrix=[[0.0, 0.0, 0.0], [sp, kp, mp]],
-            outputs=(
-                OutputEquation("T", "N", displacement=(-sv, sv), velocity=(-kv, kv), acceleration=(0.0, mk)),
-                OutputEquation("z", "m", displacement=(1.0, 0.0)),
-                OutputEquation("z_k", "m", displacement=(0.0, 1.0)),
-                OutputEquation("z_p", "m", displacement=(0.0, 1.0), feedthrough=(-1.0, 0.0, 0.0)),
-                OutputEquation("dz", "m/s", velocity=(1.0, 0.0)),
-                OutputEquation("dz_k", "m/s", velocity=(0.0, 1.0)),
-                OutputEquation("dz_p", "m/s", velocity=(0.0, 1.0), feedthrough=(0.0, -1.0, 0.0)),
-            ),
-        )
-    kh = track.contact_stiffness
-    return MechanicalModel(
-        name=name,
-        coordinates=("z", "z_k", "z_p"),
-        velocities=("dz", "dz_k", "dz_p"),
-        inputs=("u",),
-        mass=np.diag([m, mk, mp]),
-        damping=[[kv, -kv, 0.0], [-kv, kv, 0.0], [0.0, 0.0, kp]],
-        stiffness=[[sv, -sv, 0.0], [-sv, sv + kh, -kh], [0.0, -kh, sp + kh]],
-        input_matrix=[[0.0], [kh], [-kh]],
-        outputs=(
-            OutputEquation("T", "N", displacement=(0.0, -kh, kh), feedthrough=(kh,)),
-            OutputEquation("z", "m", displacement=(1.0, 0.0, 0.0)),
-            OutputEquation("z_k", "m", displacement=(0.0, 1.0, 0.0)),
-            OutputEquation("z_p", "m", displacement=(0.0, 0.0, 1.0)),
-            OutputEquation("dz", "m/s", velocity=(1.0, 0.0, 0.0)),
-            OutputEquation("dz_k", "m/s", velocity=(0.0, 1.0, 0.0)),
-            OutputEquation("dz_p", "m/s", velocity=(0.0, 0.0, 1.0)),
-        ),
+    data = vertical_matrices(
+        vehicle.sprung_mass, vehicle.wheelset_mass, vehicle.suspension_stiffness,
+        vehicle.suspension_damping, track.mass, track.stiffness, track.damping, track.contact_stiffness,
     )
+    return MechanicalModel.from_matrices(name, data)
 
 
 def vertical_model(vehicle: Vehicle, track: Track, *, name="vertical"):
