@@ -18,7 +18,8 @@ from __future__ import annotations
 import uuid
 
 from ._errors import ParameterError
-from .study import CaseGrid, StudyResult, _Progress, evaluate_chunk
+from ._output import ProgressBar
+from .study import CaseGrid, StudyResult, evaluate_chunk
 
 __all__ = ["connect", "sweep_distributed"]
 
@@ -115,7 +116,7 @@ def sweep_distributed(grid, *, outputs=("M",), k=3.0, chunk_size=100_000, schedu
     distributed = _import_distributed()
     chunks = grid.chunks(chunk_size)
     client, owned = connect(scheduler, n_workers=n_workers)
-    bar = _Progress(len(grid), None if progress is None else bool(progress))
+    bar = ProgressBar(len(grid), "cases", enabled=None if progress is None else bool(progress))
     parts = []
     try:
         if max_in_flight is None:

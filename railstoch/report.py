@@ -30,15 +30,12 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import os
-import shutil
-import tempfile
 import textwrap
-from pathlib import Path
 
 import numpy as np
 
 from ._errors import RailstochError
+from ._output import check_output_directory, staged_directory
 
 __all__ = [
     "ReportError",
@@ -485,13 +482,7 @@ def check_report_directory(directory):
     >>> check_report_directory("report-out").name
     'report-out'
     """
-    target = Path(directory)
-    if target.exists() and not target.is_dir():
-        raise ReportError(f"`--out` {target} exists and is not a directory")
-    parent = target.absolute().parent
-    if not parent.is_dir():
-        raise ReportError(f"`--out` {target}: the parent directory {parent} does not exist")
-    return target
+    return check_output_directory(directory, error=ReportError)
 
 
 def write_report(scenario, results, directory):
@@ -533,14 +524,7 @@ def write_report(scenario, results, directory):
     if not results:
         raise ReportError("no results to report (no speeds)")
     speeds = [r.speed for r in results]
-    try:
-        staging = Path(tempfile.mkdtemp(prefix=f".{target.name}.", suffix=".tmp", dir=target.absolute().parent))
-        umask = os.umask(0)
-        os.umask(umask)
-        staging.chmod(0o777 & ~umask)  # mkdtemp makes it 0700; the report is an ordinary directory
-    except OSError as exc:
-        raise ReportError(f"`--out` {target}: cannot create a directory there ({exc.strerror or exc})") from None
-    try:
+    with staged_directory(target, error=ReportError) as staging:
         figures = {
             "spectrum.png": spectrum_figure(scenario.irregularity),
             "psd.png": psd_figure(scenario, speeds),
@@ -551,16 +535,4 @@ def write_report(scenario, results, directory):
             fig.savefig(staging / name)
         (staging / SUMMARY).write_text(summary_markdown(scenario, results), encoding="utf-8")
         names = [*figures, SUMMARY]
-        if target.exists():
-            for name in names:
-                os.replace(staging / name, target / name)
-            staging.rmdir()
-        else:
-            os.replace(staging, target)
-    except OSError as exc:
-        shutil.rmtree(staging, ignore_errors=True)
-        raise ReportError(f"`--out` {target}: cannot write the report ({exc.strerror or exc})") from None
-    except BaseException:
-        shutil.rmtree(staging, ignore_errors=True)
-        raise
     return [target / name for name in names]

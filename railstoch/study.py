@@ -36,13 +36,13 @@ from __future__ import annotations
 import csv
 import dataclasses
 import math
-import sys
 from collections.abc import Mapping
 
 import numpy as np
 
 from . import _batched
 from ._errors import ParameterError, SignalError, StabilityError
+from ._output import ProgressBar
 from .covariance import STABILITY_RTOL, covariance
 from .parameters import Adhesion, Drive, Track, Vehicle
 from .scenario import SCHEMA
@@ -678,29 +678,6 @@ def evaluate_chunk(grid, start, stop, *, outputs=("M",), k=3.0, derivative_outpu
     return _evaluate_arrays(engine, grid.cases(start, stop), float(k))
 
 
-class _Progress:
-    """A plain one-line progress bar on stderr, only when stderr is a terminal."""
-
-    def __init__(self, total, enabled=None, stream=None):
-        self.stream = stream or sys.stderr
-        self.enabled = (hasattr(self.stream, "isatty") and self.stream.isatty()) if enabled is None else enabled
-        self.total = max(int(total), 1)
-        self.done = 0
-
-    def update(self, count):
-        self.done += count
-        if self.enabled:
-            frac = min(self.done / self.total, 1.0)
-            bar = "#" * int(30 * frac)
-            self.stream.write(f"\r[{bar:<30}] {self.done}/{self.total} cases")
-            self.stream.flush()
-
-    def close(self):
-        if self.enabled:
-            self.stream.write("\n")
-            self.stream.flush()
-
-
 def sweep(scenario, speeds=None, vary=None, *, outputs=("M",), k=3.0, chunk_size=100_000,
           progress=False, scheduler=None, sink=None):
     """Evaluate the Cartesian product of speeds and varied fields.
@@ -747,7 +724,7 @@ def sweep(scenario, speeds=None, vary=None, *, outputs=("M",), k=3.0, chunk_size
         return sweep_distributed(grid, outputs=outputs, k=k, chunk_size=chunk_size, scheduler=scheduler,
                                  progress=progress, sink=sink)
     engine = _Engine(scenario, tuple(dict.fromkeys(("M",) + tuple(outputs))), ())
-    bar = _Progress(len(grid), None if progress is None else bool(progress))
+    bar = ProgressBar(len(grid), "cases", enabled=None if progress is None else bool(progress))
     parts = []
     try:
         for start, stop in grid.chunks(chunk_size):

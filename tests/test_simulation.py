@@ -495,15 +495,15 @@ def test_streamed_envelope_equals_the_envelope_of_the_whole_record():
 
 
 def test_progress_bar_reaches_100_percent_on_stderr(capsys):
-    from railstoch.cli.simulate import _Progress
+    from railstoch._output import ProgressBar
 
-    bar = _Progress(10, enabled=True)
+    bar = ProgressBar(10, "steps", enabled=True)
     for _ in range(4):
         bar.update(3 if bar.done < 9 else 1)
     bar.close()
     err = capsys.readouterr().err
-    assert err.endswith("100 %\n") and err.count("\r") == 4
-    quiet = _Progress(10, enabled=False)
+    assert err.endswith("100 % of 10 steps\n") and err.count("\r") == 4
+    quiet = ProgressBar(10, "steps", enabled=False)
     quiet.update(10)
     quiet.close()
     assert capsys.readouterr().err == ""

@@ -432,18 +432,20 @@ def test_cli_sweep_user_errors_are_one_line_and_write_nothing(tmp_path, capsys, 
 def test_progress_bar_only_on_a_terminal():
     import io
 
+    from railstoch._output import ProgressBar
+
     class Terminal(io.StringIO):
         def isatty(self):
             return True
 
     quiet, tty = io.StringIO(), Terminal()
     for stream in (quiet, tty):
-        bar = study._Progress(10, stream=stream)
+        bar = ProgressBar(10, "cases", stream=stream)
         bar.update(4)
         bar.update(6)
         bar.close()
     assert quiet.getvalue() == ""
-    assert tty.getvalue().endswith("10/10 cases\n")
+    assert tty.getvalue().endswith("100 % of 10 cases\n")
 
 
 def typical_case(rng, hertz):

@@ -25,15 +25,12 @@ from __future__ import annotations
 
 import json
 import math
-import os
-import shutil
 import sys
-import tempfile
-from pathlib import Path
 
 import numpy as np
 
 from .._errors import ParameterError
+from .._output import ProgressBar, check_output_directory, staged_directory
 from .._validate import positive
 from ..covariance import covariance
 from ..loads import dynamic_factor
@@ -69,29 +66,6 @@ def register(sub):
     parser.add_argument("--seed", type=int, metavar="N", help="random seed (an integer >= 0); fresh if omitted")
     parser.add_argument("--out", required=True, metavar="DIR", help="output directory")
     parser.set_defaults(run=run)
-
-
-class _Progress:
-    """A plain progress bar on stderr, shown only when stdout is a terminal."""
-
-    def __init__(self, total, enabled):
-        self.total, self.enabled, self.done, self.shown = total, enabled, 0, -1
-
-    def update(self, n):
-        self.done += n
-        if not self.enabled:
-            return
-        percent = int(100 * self.done / self.total)
-        if percent != self.shown:
-            self.shown = percent
-            bar = "#" * (percent // 4)
-            sys.stderr.write(f"\rsimulating [{bar:<25}] {percent:3d} %")
-            sys.stderr.flush()
-
-    def close(self):
-        if self.enabled:
-            sys.stderr.write("\n")
-            sys.stderr.flush()
 
 
 class _Envelope:
@@ -140,12 +114,7 @@ def run(args):
         raise ParameterError(f"`seed` must be an integer >= 0, got {args.seed}")
     seed = args.seed if args.seed is not None else int(np.random.SeedSequence().entropy % 2**63)
 
-    out = Path(args.out)
-    if out.exists() and not out.is_dir():
-        raise ParameterError(f"`--out` {out} exists and is not a directory")
-    parent = out.resolve().parent
-    if not parent.is_dir():
-        raise ParameterError(f"`--out` {out}: the parent directory {parent} does not exist")
+    out = check_output_directory(args.out)  # fail before the computation, not after it
 
     cov = covariance(system)
     m0 = scenario.mean_shaft_torque
@@ -157,13 +126,9 @@ def run(args):
     envelope = _Envelope(max(1, -(-n_steps // 2000)))
     kept_t, kept_m = [], []
     keep_all = n_steps <= KEEP_STEPS
-    progress = _Progress(n_steps, sys.stdout.isatty() and n_steps > 4 * BLOCK)
+    progress = ProgressBar(n_steps, "steps", enabled=sys.stdout.isatty() and n_steps > 4 * BLOCK)
 
-    try:
-        tmp = Path(tempfile.mkdtemp(prefix=".railstoch-simulate-", dir=parent))
-    except OSError as exc:
-        raise ParameterError(f"`--out` {out}: cannot write in {parent} ({exc.strerror or exc})") from None
-    try:
+    with staged_directory(out) as tmp:
         blocks = iter_simulate(system, dt=dt, n_steps=n_steps, rng=seed, chunk_size=BLOCK)
         step_mean = ()
         record_variance = {}
@@ -222,11 +187,6 @@ def run(args):
         }
         (tmp / "realisation.json").write_text(json.dumps(summary, indent=2, allow_nan=False) + "\n",
                                               encoding="utf-8")
-        out.mkdir(exist_ok=True)
-        for name in FILES:
-            os.replace(tmp / name, out / name)
-    finally:
-        shutil.rmtree(tmp, ignore_errors=True)
 
     print(f"railstoch simulation of {scenario.source} at {speed:g} [m/s]: {n_steps} steps of {dt:.6g} [s], "
           f"seed {seed}")

@@ -8,15 +8,12 @@ so that a failed run leaves nothing behind.
 
 from __future__ import annotations
 
-import os
-import shutil
 import sys
-import tempfile
-from pathlib import Path
 
 import numpy as np
 
 from .._errors import ParameterError
+from .._output import check_output_directory, staged_directory
 from ..study import OUTPUT_UNITS, CsvSink, make_grid, study_fields, sweep
 from ._common import add_scenario_argument, parse_speeds, parse_values, scenario_from
 
@@ -166,17 +163,8 @@ def run(args):
     if args.chunk_size < 1:
         raise ParameterError(f"--chunk-size must be >= 1 [cases], got {args.chunk_size}")
     grid = make_grid(scenario, speeds, vary)
-    out = Path(args.out)
-    if out.exists() and not out.is_dir():
-        raise ParameterError(f"--out {out} exists and is not a directory")
-    parent = out.resolve().parent
-    if not parent.is_dir():
-        raise ParameterError(f"--out: the directory {parent} does not exist")
-    tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", dir=parent))
-    umask = os.umask(0)
-    os.umask(umask)
-    os.chmod(tmp, 0o777 & ~umask)  # mkdtemp makes it private; DIR gets the usual permissions
-    try:
+    out = check_output_directory(args.out)
+    with staged_directory(out) as tmp:
         plot_data = _PlotData(grid)
         with open(tmp / "sweep.csv", "w", encoding="utf-8", newline="") as fh:
             csv_sink = CsvSink(fh)
@@ -196,15 +184,6 @@ def run(args):
         _plot(tmp / "sigma_M.png", grid, plot_data, "sigma_M", "σ_M [N m]", "Shaft-torque σ_M", source)
         _plot(tmp / "dynamic_factor.png", grid, plot_data, "dynamic_factor", f"d = 1 + {args.k:g}σ_M/M0 [-]",
               "Dynamic factor d", source)
-        if out.exists():
-            for item in tmp.iterdir():
-                os.replace(item, out / item.name)
-            tmp.rmdir()
-        else:
-            os.replace(tmp, out)
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise
     unstable = f", {plot_data.unstable} unstable (status column)" if plot_data.unstable else ""
     print(f"railstoch sweep: {len(grid)} cases{unstable} -> {out / 'sweep.csv'}, "
           f"{out / 'sigma_M.png'}, {out / 'dynamic_factor.png'}")
