@@ -11,7 +11,6 @@ MathJax is only referenced by URL in the generated HTML.
 from __future__ import annotations
 
 import re
-from pathlib import Path
 
 import railstoch
 
@@ -53,29 +52,6 @@ html_theme_options = {
     "page_width": "1180px",  # room for the 100-column code and tables
 }
 
-# -- Pages written by several people: leave a page out of the toctree while it does not exist ----
-#
-# The toctree in index.md lists every topic page. The pages below may be absent from
-# a checkout (they are written on other branches); Sphinx warns about a toctree entry
-# without a document, so such an entry is dropped from the toctree before parsing,
-# and a note is printed instead of a warning.
-OPTIONAL_PAGES = ("concepts", "derivation", "errata", "scenario", "simulation", "studies")
-_HERE = Path(__file__).resolve().parent
-
-
-def _drop_missing_pages(app, docname, source):
-    if docname != root_doc:
-        return
-    missing = [page for page in OPTIONAL_PAGES if not any((_HERE / f"{page}{ext}").exists() for ext in source_suffix)]
-    if not missing:
-        return
-    from sphinx.util import logging
-
-    logging.getLogger(__name__).info("railstoch docs: pages not yet present, left out: %s", ", ".join(missing))
-    pattern = re.compile(r"^(%s)\s*$" % "|".join(map(re.escape, missing)), re.MULTILINE)
-    source[0] = pattern.sub("", source[0])
-
-
 # -- API reference: every name of railstoch.__all__, even one added after api.md was written ----
 #
 # api.md groups the public names by topic. A public name that it does not mention is
@@ -112,5 +88,4 @@ def _complete_api(app, docname, source):
 
 
 def setup(app):
-    app.connect("source-read", _drop_missing_pages)
     app.connect("source-read", _complete_api)
