@@ -51,7 +51,7 @@ from .simulation import (
     simulate,
 )
 from .study import CaseGrid, StudyResult, case_scenario, evaluate, study_fields, sweep
-from .system import connect_blocks, track_vehicle_system
+from .system import connect_blocks, explain_instability, track_vehicle_system
 from .vertical import vertical_mechanics, vertical_model
 
 __version__ = "0.1.0"
@@ -93,6 +93,7 @@ __all__ = [
     "dynamic_factor",
     "evaluate",
     "exceedance_probability",
+    "explain_instability",
     "filtered_profile",
     "fra_spectrum",
     "frequency_response",

@@ -42,7 +42,7 @@ class ParameterError(RailstochError):
     >>> Vehicle(20000.0, 2500.0, 2.0e6, 4.0e4, wheel_radius=-0.625)
     Traceback (most recent call last):
     ...
-    railstoch._errors.ParameterError: `wheel_radius` must be > 0 [m], got -0.625
+    railstoch.ParameterError: `wheel_radius` must be > 0 [m], got -0.625
     """
 
 
@@ -55,7 +55,7 @@ class SpectrumError(RailstochError):
     >>> get_spectrum("fra-4")
     Traceback (most recent call last):
     ...
-    railstoch._errors.SpectrumError: spectrum 'fra-4' needs `longest_wavelength` [m] (the FRA form has infinite variance without it)
+    railstoch.SpectrumError: spectrum 'fra-4' needs `longest_wavelength` [m] (the FRA form has infinite variance without it)
     """
 
 
@@ -70,7 +70,7 @@ class SignalError(RailstochError):
     >>> connect_blocks([drive])
     Traceback (most recent call last):
     ...
-    railstoch._errors.SignalError: input 'T' of block 'drive' is produced by no block; available signals: w, M
+    railstoch.SignalError: input 'T' of block 'drive' is produced by no block; available signals: w, M
     """
 
 
@@ -84,7 +84,7 @@ class StabilityError(RailstochError):
     >>> covariance(ct.ss([[0.5]], [[1.0]], [[1.0]], [[0.0]], name="runaway"))
     Traceback (most recent call last):
     ...
-    railstoch._errors.StabilityError: runaway is unstable, no stationary response exists: eigenvalue(s) 0.5+0j [1/s] have Re λ >= 0
+    railstoch.StabilityError: runaway is unstable, no stationary response exists: eigenvalue(s) 0.5 [1/s] have Re λ >= 0
     """
 
 
@@ -97,5 +97,11 @@ class ScenarioError(RailstochError):
     >>> parse_scenario({})
     Traceback (most recent call last):
     ...
-    railstoch._errors.ScenarioError: scenario <dict>: missing section [vehicle]
+    railstoch.ScenarioError: scenario <dict>: missing section [vehicle]
     """
+
+
+# Shown as railstoch.ScenarioError, … in tracebacks and doctests: the public names.
+for _cls in (RailstochError, ParameterError, SpectrumError, SignalError, StabilityError, ScenarioError):
+    _cls.__module__ = "railstoch"
+del _cls

@@ -8,9 +8,9 @@ import math
 import numpy as np
 
 from ._errors import ParameterError, StabilityError
-from .covariance import check_stability, covariance, upcrossing_rate
+from .covariance import covariance, upcrossing_rate
 from .loads import dynamic_factor, exceedance_probability
-from .system import track_vehicle_system
+from .system import explain_instability, track_vehicle_system
 
 __all__ = ["SpeedResult", "analyze", "RESULT_UNITS"]
 
@@ -66,7 +66,7 @@ class SpeedResult:
         }
 
 
-def analyze(scenario, speeds=None, *, k=3.0, method="lyapunov"):
+def analyze(scenario, speeds=None, *, k=3.0, method="lyapunov", vertical=None, drive=None):
     """σ of the shaft torque, mean torque and dynamic factor of a scenario at each speed.
 
     Parameters
@@ -82,6 +82,9 @@ def analyze(scenario, speeds=None, *, k=3.0, method="lyapunov"):
         each speed. ``"batched"`` evaluates all speeds at once with the study engine
         of :mod:`railstoch.study` (transfer polynomials of the cascade; the same
         variances to about 1e-11, see ``docs/studies.md``): use it for long sweeps.
+    vertical, drive : control.StateSpace, optional
+        Replacement blocks honouring the signal contract (see
+        :func:`~railstoch.track_vehicle_system`); ``method="lyapunov"`` only.
 
     Returns
     -------
@@ -106,8 +109,11 @@ def analyze(scenario, speeds=None, *, k=3.0, method="lyapunov"):
     """
     speeds = scenario.speeds if speeds is None else tuple(speeds)
     if method == "lyapunov":
-        rows = [_lyapunov_row(scenario, v) for v in speeds]
+        rows = [_lyapunov_row(scenario, v, vertical, drive) for v in speeds]
     elif method == "batched":
+        if vertical is not None or drive is not None:
+            raise ParameterError("the batched engine knows the built-in models only; "
+                                 "use method='lyapunov' with a replacement `vertical` or `drive`")
         rows = _batched_rows(scenario, speeds, k) if speeds else []
     else:
         raise ParameterError(f"`method` must be 'lyapunov' or 'batched', got {method!r}")
@@ -129,10 +135,17 @@ def analyze(scenario, speeds=None, *, k=3.0, method="lyapunov"):
     ]
 
 
-def _lyapunov_row(scenario, speed):
+def _lyapunov_row(scenario, speed, vertical=None, drive=None):
     """(σ_M, σ_T, σ_Fk, σ_u, σ_Ṁ) at one speed from the Lyapunov equation."""
-    cov = covariance(track_vehicle_system(scenario, speed, outputs=["M", "T", "F_k", "u"]))
-    return cov.std("M"), cov.std("T"), cov.std("F_k"), cov.std("u"), cov.derivative_std("M")
+    wanted = ["M", "T", "F_k", "u"]
+    system = track_vehicle_system(scenario, speed, vertical=vertical, drive=drive)
+    try:
+        cov = covariance(system, [y for y in wanted if y in system.output_labels])
+    except StabilityError as exc:
+        raise StabilityError(explain_instability(scenario, speed, vertical=vertical, drive=drive)
+                             or str(exc)) from None
+    std = lambda y: cov.std(y) if y in cov.outputs else math.nan  # noqa: E731 (a custom drive may lack F_k)
+    return std("M"), std("T"), std("F_k"), std("u"), cov.derivative_std("M")
 
 
 def _batched_rows(scenario, speeds, k):
@@ -145,10 +158,8 @@ def _batched_rows(scenario, speeds, k):
     if unstable.size:
         # The exact route names the eigenvalues exactly as covariance() does.
         v = float(study["speed"][unstable[0]])
-        check_stability(track_vehicle_system(scenario, v, outputs=["M"]))
-        raise StabilityError(
-            f"the system at speed {v:g} [m/s] is not asymptotically stable: max Re λ = "
-            f"{study['max_real_eigenvalue'][unstable[0]]:.6g} [1/s]"
-        )
+        raise StabilityError(explain_instability(scenario, v) or (
+            f"scenario {scenario.source} at {v:g} [m/s] is not asymptotically stable: max Re λ = "
+            f"{study['max_real_eigenvalue'][unstable[0]]:.6g} [1/s]"))
     columns = ("sigma_M", "sigma_T", "sigma_F_k", "sigma_u", "sigma_rate_M")
     return [tuple(float(study[c][i]) for c in columns) for i in range(len(speeds))]

@@ -79,6 +79,20 @@ def _solve_lyapunov(a, q):
     return p
 
 
+def format_eigenvalues(eig, limit=6):
+    """Eigenvalues [1/s] as text, complex pairs as ``a ± bj``, the least stable first.
+
+    Examples
+    --------
+    >>> format_eigenvalues(np.array([-1.0, 0.5 + 2j, 0.5 - 2j]))
+    '0.5 ± 2j, -1'
+    """
+    eig = np.asarray(eig, dtype=complex)
+    upper = eig[eig.imag >= 0]
+    upper = upper[np.argsort(-upper.real)][:limit]
+    return ", ".join(f"{z.real:.4g} ± {z.imag:.4g}j" if z.imag > 0 else f"{z.real:.4g}" for z in upper)
+
+
 def check_stability(system):
     """Raise :class:`StabilityError` unless every pole of ``system`` has Re λ < 0.
 
@@ -92,7 +106,7 @@ def check_stability(system):
     >>> check_stability(ct.ss([[0.0]], [[1.0]], [[1.0]], [[0.0]], name="integrator"))
     Traceback (most recent call last):
     ...
-    railstoch._errors.StabilityError: integrator is marginally stable, no stationary response exists: eigenvalue(s) 0+0j [1/s] have Re λ >= 0
+    railstoch.StabilityError: integrator is marginally stable, no stationary response exists: eigenvalue(s) 0 [1/s] have Re λ >= 0
     """
     a = np.asarray(system.A, dtype=float)
     if a.size == 0:
@@ -101,7 +115,7 @@ def check_stability(system):
     scale = max(1.0, float(np.max(np.abs(eig))))
     bad = eig[eig.real >= -STABILITY_RTOL * scale]
     if bad.size:
-        listed = ", ".join(f"{z.real:.6g}{z.imag:+.6g}j" for z in bad[np.argsort(-bad.real)][:6])
+        listed = format_eigenvalues(bad)
         kind = "unstable" if np.any(bad.real > STABILITY_RTOL * scale) else "marginally stable"
         name = getattr(system, "name", "system")
         raise StabilityError(

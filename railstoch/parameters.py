@@ -143,7 +143,7 @@ class Drive:
     >>> Drive(450.0, 250.0, -3.0, 500.0, -2000.0)
     Traceback (most recent call last):
     ...
-    railstoch._errors.ParameterError: `shaft_stiffness` must be > 0 [N m/rad], got -3.0
+    railstoch.ParameterError: `shaft_stiffness` must be > 0 [N m/rad], got -3.0
     """
 
     motor_inertia: float
@@ -183,7 +183,7 @@ class Adhesion:
     >>> Adhesion(creep_slope=2.0, adhesion_coefficient=1.2, static_wheel_load=2e5)
     Traceback (most recent call last):
     ...
-    railstoch._errors.ParameterError: `adhesion_coefficient` must be < 1 [-] (μ0 = F_k0/T0), got 1.2
+    railstoch.ParameterError: `adhesion_coefficient` must be < 1 [-] (μ0 = F_k0/T0), got 1.2
     """
 
     creep_slope: float

@@ -183,7 +183,7 @@ def parse_scenario(data, *, source="<dict>"):
     >>> parse_scenario(data)
     Traceback (most recent call last):
     ...
-    railstoch._errors.ScenarioError: scenario <dict>: missing key [drive] shaft_stiffness [N m/rad]
+    railstoch.ScenarioError: scenario <dict>: missing key [drive] shaft_stiffness [N m/rad]
     """
     where = f"scenario {source}"
     if not isinstance(data, dict):
@@ -236,7 +236,7 @@ def load_scenario(path):
     >>> load_scenario("no-such-file.toml")
     Traceback (most recent call last):
     ...
-    railstoch._errors.ScenarioError: scenario no-such-file.toml: cannot read the file (No such file or directory)
+    railstoch.ScenarioError: scenario no-such-file.toml: cannot read the file (No such file or directory)
     """
     path = Path(path)
     try:

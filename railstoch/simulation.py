@@ -854,6 +854,7 @@ def plot_realisation(time, fluctuation, mean, sigma, *, k=3.0, quantity="M", uni
     2
     """
     from matplotlib.figure import Figure
+    from matplotlib.ticker import FuncFormatter, MaxNLocator
 
     label = f"{quantity}0 + {quantity}̃(t)"
     samples = None
@@ -897,7 +898,12 @@ def plot_realisation(time, fluctuation, mean, sigma, *, k=3.0, quantity="M", uni
     grid_y = np.linspace(mean - 4.5 * sigma, mean + 4.5 * sigma, 400)
     gauss = np.exp(-0.5 * ((grid_y - mean) / sigma) ** 2) / (sigma * math.sqrt(2 * math.pi))
     axh.plot(gauss, grid_y, color="k", linewidth=1.0, label=f"Gauss, σ = {sigma:.4g}")
-    axh.set_xlabel(f"density [1/({unit})]")
+    # Densities of torques are ~1e-3 [1/(N m)]: put the power of ten in the label, not the ticks.
+    exponent = int(math.floor(math.log10(float(np.max(gauss)))))
+    scale = 10.0**exponent
+    axh.xaxis.set_major_locator(MaxNLocator(nbins=3))
+    axh.xaxis.set_major_formatter(FuncFormatter(lambda x, _: f"{x / scale:g}"))
+    axh.set_xlabel(f"density [$10^{{{exponent}}}$/({unit})]" if exponent else f"density [1/({unit})]")
     axh.tick_params(labelleft=False)
     axh.legend(loc="lower right", fontsize="x-small")
     lo_y = min(float(np.min(y)), mean - 4 * sigma)

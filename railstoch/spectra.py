@@ -151,7 +151,7 @@ class RationalSpectrum:
         # With no roots on x > 0 the sign of S is constant on Ω > 0: check it at one point.
         if not self(1.0) > 0:
             raise SpectrumError(
-                f"spectrum {self.name!r} must be positive [m²/(rad/m)], got S(1 rad/m) = {self(1.0)!r}"
+                f"spectrum {self.name!r} must be positive [m²/(rad/m)], got S(1 rad/m) = {float(self(1.0)):.6g}"
             )
 
     def _coefficients(self, field, values):
@@ -434,7 +434,7 @@ def get_spectrum(name, *, longest_wavelength=None):
     >>> get_spectrum("german")
     Traceback (most recent call last):
     ...
-    railstoch._errors.SpectrumError: unknown spectrum 'german'; valid names: german-low, german-high, fra-1, fra-2, fra-3, fra-4, fra-5, fra-6
+    railstoch.SpectrumError: unknown spectrum 'german'; valid names: german-low, german-high, fra-1, fra-2, fra-3, fra-4, fra-5, fra-6
     """
     try:
         factory, needs_cutoff = _REGISTRY[name]

@@ -22,9 +22,9 @@ from __future__ import annotations
 
 import control as ct
 
-from ._errors import SignalError
+from ._errors import SignalError, StabilityError
 
-__all__ = ["connect_blocks", "track_vehicle_system"]
+__all__ = ["connect_blocks", "explain_instability", "track_vehicle_system"]
 
 
 def connect_blocks(blocks, *, outputs=None, name="track_vehicle"):
@@ -130,6 +130,14 @@ def track_vehicle_system(scenario, speed, *, vertical=None, drive=None, outputs=
     >>> sys.input_labels, sys.nstates
     (['w'], 9)
     """
+    track, vertical, drive, built_in_vertical = _blocks(scenario, speed, vertical, drive)
+    system = connect_blocks([track, vertical, drive], outputs=outputs)
+    if built_in_vertical:
+        system = _relative_to_profile(system, track, ("vertical_z", "vertical_z_k"))
+    return system
+
+
+def _blocks(scenario, speed, vertical, drive):
     from .drive import drive_model
     from .vertical import vertical_model
 
@@ -139,10 +147,60 @@ def track_vehicle_system(scenario, speed, *, vertical=None, drive=None, outputs=
         vertical = vertical_model(scenario.vehicle, scenario.track)
     if drive is None:
         drive = drive_model(scenario.drive, scenario.adhesion, scenario.vehicle.wheel_radius)
-    system = connect_blocks([track, vertical, drive], outputs=outputs)
-    if built_in_vertical:
-        system = _relative_to_profile(system, track, ("vertical_z", "vertical_z_k"))
-    return system
+    for block, role, signal, unit in ((vertical, "vertical", "T", "N"), (drive, "drive", "M", "N m")):
+        if isinstance(block, ct.StateSpace) and signal not in block.output_labels:
+            raise SignalError(
+                f"the {role} model {block.name!r} must produce the output {signal!r} [{unit}]; "
+                f"its outputs are {', '.join(block.output_labels)}"
+            )
+    return track, vertical, drive, built_in_vertical
+
+
+def explain_instability(scenario, speed, *, vertical=None, drive=None):
+    """Why the system of a scenario has no stationary state: the unstable block, in words.
+
+    The interconnection is a cascade (track → vertical → drive) without feedback, so it
+    is asymptotically stable exactly when every block is; this names the block that is
+    not, with its eigenvalues [1/s] and, for the built-in drive, the parameters that
+    decide its stability.
+
+    Returns
+    -------
+    str or None
+        A one-line explanation, or ``None`` if every block is asymptotically stable.
+
+    Examples
+    --------
+    >>> from railstoch import Drive, default_scenario
+    >>> sc = default_scenario()
+    >>> explain_instability(sc, 20.0) is None
+    True
+    >>> rising = sc.replace(drive=Drive(450.0, 250.0, 3e6, 500.0, 9000.0))
+    >>> print(explain_instability(rising, 20.0))  # doctest: +ELLIPSIS
+    scenario <default> at 20 [m/s]: the drive model is unstable, eigenvalue(s) 0.6432 ± 80.4j [1/s]; ...
+    """
+    from .covariance import check_stability
+
+    built_in_drive = drive is None
+    track, vertical, drive, _ = _blocks(scenario, speed, vertical, drive)
+    for block, role in ((track, "track filter"), (vertical, "vertical model"), (drive, "drive model")):
+        try:
+            check_stability(block)
+        except StabilityError as exc:
+            detail = str(exc).split("eigenvalue(s) ", 1)[-1].split(" [1/s]", 1)[0]
+            kind = "marginally stable" if "marginally" in str(exc) else "unstable"
+            hint = ""
+            if role == "drive model" and built_in_drive:
+                d, a = scenario.drive, scenario.adhesion
+                hint = (
+                    f"; the drive is damped by k_c - γ on the motor side and T0 β r² on the wheelset: "
+                    f"`motor_torque_slope` γ = {d.motor_torque_slope:g} [N m s/rad] (> 0 is a rising, "
+                    f"destabilising characteristic), `shaft_damping` k_c = {d.shaft_damping:g} [N m s/rad], "
+                    f"`creep_slope` β = {a.creep_slope:g} [s/m]"
+                )
+            return (f"scenario {scenario.source} at {speed:g} [m/s]: the {role} is {kind}, "
+                    f"eigenvalue(s) {detail} [1/s]{hint}")
+    return None
 
 
 def _relative_to_profile(system, track, states):

@@ -86,3 +86,17 @@ def test_a_speed_range_runs_the_batched_engine_with_the_same_results(capsys):
     for a, b in zip(json.loads(ranged)["results"], json.loads(listed)["results"]):
         assert a["speed"] == b["speed"]
         assert a["sigma_shaft_torque"] == pytest.approx(b["sigma_shaft_torque"], rel=1e-9)
+
+
+def test_a_closed_pipe_ends_quietly():
+    # `railstoch analyze --json | head -c 20`: the reader goes away before the end of the output.
+    proc = subprocess.run(f"'{sys.executable}' -m railstoch analyze --json --speeds 5:50:0.5 | head -c 20",
+                          shell=True, capture_output=True, text=True, timeout=120)
+    assert proc.stdout == '{"results": [{"spee'
+    assert "Traceback" not in proc.stderr and "BrokenPipe" not in proc.stderr
+
+
+def test_empty_speeds_and_bad_k_are_user_errors(capsys):
+    for argv, match in ((["analyze", "--speeds", ""], "speeds"), (["analyze", "--k", "0"], r"`k` must be > 0 \[-\]")):
+        status, out, err = run(capsys, *argv)
+        assert status == 2 and out == "" and __import__("re").search(match, err)

@@ -142,9 +142,32 @@ def test_connect_blocks_reports_a_missing_signal(default):
 
 
 def test_connect_blocks_reports_a_duplicate_signal(default):
-    dup = ct.ss([[-1.0]], [[1.0]], [[1.0]], [[0.0]], inputs=["T"], outputs=["u"], name="drive")
+    dup = ct.ss([[-1.0]], [[1.0]], [[1.0], [1.0]], [[0.0], [0.0]], inputs=["T"], outputs=["M", "u"], name="drive")
     with pytest.raises(rs.SignalError, match="signal 'u' is produced by both"):
         rs.track_vehicle_system(default, 20.0, drive=dup)
+
+
+def test_a_drive_without_the_shaft_torque_is_refused(default):
+    no_m = ct.ss([[-1.0]], [[1.0]], [[1.0]], [[0.0]], inputs=["T"], outputs=["Mx"], name="drive")
+    with pytest.raises(rs.SignalError, match=r"must produce the output 'M' \[N m\]; its outputs are Mx"):
+        rs.track_vehicle_system(default, 20.0, drive=no_m)
+
+
+def test_analyze_accepts_a_replacement_drive(default):
+    # The hand-built three-inertia drive through the main job, against covariance() directly.
+    geared = three_inertia_drive(default, 1e11)
+    [r] = rs.analyze(default, [30.0], drive=geared)
+    cov = rs.covariance(rs.track_vehicle_system(default, 30.0, drive=geared), ["M"])
+    assert r.sigma_shaft_torque == cov.std("M")  # the same solve
+    assert math.isnan(r.sigma_tractive_force)  # this drive has no F_k output
+    with pytest.raises(rs.ParameterError, match="built-in models only"):
+        rs.analyze(default, [30.0], drive=geared, method="batched")
+
+
+def test_instability_is_explained_by_block_and_parameter(default):
+    rising = default.replace(drive=rs.Drive(450.0, 250.0, 3e6, 500.0, 9000.0))
+    with pytest.raises(rs.StabilityError, match=r"the drive model is unstable.*0\.6432 ± 80\.4j.*motor_torque_slope"):
+        rs.analyze(rising, [20.0])
 
 
 def test_rigid_contact_needs_the_rail_acceleration():

@@ -58,6 +58,13 @@ def main(argv=None):
         message = " ".join(str(exc).split())
         print(f"railstoch: error: {message}", file=sys.stderr)
         return 2
+    except BrokenPipeError:
+        # The reader of stdout went away (``railstoch analyze --json | head``): stop quietly,
+        # with the status of a process ended by SIGPIPE, and silence the flush at exit.
+        import os
+
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 141
     except KeyboardInterrupt:
         print("railstoch: interrupted", file=sys.stderr)
         return 130

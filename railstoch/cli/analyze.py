@@ -6,18 +6,19 @@ import json
 import math
 import sys
 
+from .._validate import positive
 from ..analysis import analyze
 from ._common import add_scenario_argument, parse_speeds, scenario_from
 
 #: Columns of the readable table: field, heading, unit, format.
 TABLE = (
     ("speed", "speed", "m/s", "{:9.2f}"),
-    ("sigma_shaft_torque", "σ_M", "N m", "{:11.5g}"),
-    ("mean_shaft_torque", "M0", "N m", "{:11.5g}"),
+    ("sigma_shaft_torque", "σ_M", "N m", "{:11.2f}"),
+    ("mean_shaft_torque", "M0", "N m", "{:11.1f}"),
     ("dynamic_factor", "d", "-", "{:9.5f}"),
-    ("sigma_wheel_force", "σ_T", "N", "{:11.5g}"),
-    ("sigma_tractive_force", "σ_Fk", "N", "{:11.5g}"),
-    ("upcrossing_rate", "ν⁺(M0+3σ)", "1/s", "{:11.4g}"),
+    ("sigma_wheel_force", "σ_T", "N", "{:11.1f}"),
+    ("sigma_tractive_force", "σ_Fk", "N", "{:11.1f}"),
+    ("upcrossing_rate", "ν⁺(M0+kσ)", "1/s", "{:11.5f}"),
 )
 
 
@@ -28,6 +29,9 @@ def register(sub):
         "--speeds", metavar="SPEEDS",
         help="speeds [m/s]: a comma list '10,20,30' or a range 'start:stop:step' (stop included)",
     )
+    parser.add_argument("--k", type=float, default=3.0, metavar="K",
+                        help="level of the dynamic factor d = 1 + kσ_M/M0 in standard deviations [-] "
+                             "(default 3, eq. 30)")
     parser.add_argument("--json", action="store_true", help="print one JSON object instead of the table")
     parser.add_argument(
         "--out", metavar="DIR",
@@ -42,7 +46,8 @@ def format_table(scenario, results):
     lines = [
         f"railstoch analysis of {scenario.source}: spectrum {scenario.irregularity.name}, "
         f"{'rigid' if scenario.track.contact_stiffness is None else 'Hertz'} contact, "
-        f"M0 = {scenario.mean_shaft_torque:.6g} [N m]",
+        f"M0 = {scenario.mean_shaft_torque:.6g} [N m], d = 1 + kσ_M/M0 with k = {results[0].k:g}"
+        if results else f"M0 = {scenario.mean_shaft_torque:.6g} [N m]",
     ]
     widths = [len(fmt.format(0.0)) for *_, fmt in TABLE]
     lines.append(" ".join(f"{h:>{w}}" for (_, h, _, _), w in zip(TABLE, widths)))
@@ -54,6 +59,12 @@ def format_table(scenario, results):
             value = row[key]
             cells.append(f"{'inf':>{w}}" if value is None else fmt.format(value))
         lines.append(" ".join(cells))
+    t0 = scenario.adhesion.static_wheel_load
+    lifting = [r.speed for r in results if math.isfinite(r.sigma_wheel_force) and 3 * r.sigma_wheel_force >= t0]
+    if lifting:
+        lines.append(f"warning: 3σ_T reaches the static wheel load T0 = {t0:.6g} [N] at "
+                     f"{', '.join(f'{v:g}' for v in lifting)} [m/s]: the wheel unloads and the linear "
+                     "contact model no longer holds there")
     if any(not math.isfinite(r.sigma_wheel_force) for r in results):
         lines.append("σ_T, σ_Fk = inf: with rigid contact the wheel force has a white-noise component "
                      "(set track.contact_stiffness for a Hertz contact)")
@@ -62,15 +73,16 @@ def format_table(scenario, results):
 
 def run(args):
     scenario = scenario_from(args)
-    speeds = parse_speeds(args.speeds) if args.speeds else scenario.speeds
+    speeds = parse_speeds(args.speeds) if args.speeds is not None else scenario.speeds
+    k = positive("k", args.k, "-")
     if args.out is not None:
         from ..report import check_report_directory
 
         check_report_directory(args.out)  # fail before the computation, not after it
     # A range is a sweep: the batched engine evaluates it at once (same variances to ~1e-11);
     # listed speeds are solved one Lyapunov equation each.
-    method = "batched" if args.speeds and ":" in args.speeds else "lyapunov"
-    results = analyze(scenario, speeds, method=method)
+    method = "batched" if args.speeds is not None and ":" in args.speeds else "lyapunov"
+    results = analyze(scenario, speeds, k=k, method=method)
     if args.out is not None:
         from ..report import write_report
 

@@ -13,6 +13,7 @@ import sys
 import numpy as np
 
 from .._errors import ParameterError
+from .._validate import positive
 from .._output import check_output_directory, staged_directory
 from ..study import OUTPUT_UNITS, CsvSink, make_grid, study_fields, sweep
 from ._common import add_scenario_argument, parse_speeds, parse_values, scenario_from
@@ -154,7 +155,8 @@ def _plot(path, grid, acc, key, ylabel, title, source):
 
 def run(args):
     scenario = scenario_from(args)
-    speeds = parse_speeds(args.speeds) if args.speeds else scenario.speeds
+    speeds = parse_speeds(args.speeds) if args.speeds is not None else scenario.speeds
+    positive("k", args.k, "-")
     vary = parse_vary(args.vary, scenario)
     outputs = tuple(dict.fromkeys(["M"] + [o.strip() for o in args.outputs.split(",") if o.strip()]))
     for name in outputs:
