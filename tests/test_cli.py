@@ -92,7 +92,7 @@ def test_a_closed_pipe_ends_quietly():
     # `railstoch analyze --json | head -c 20`: the reader goes away before the end of the output.
     proc = subprocess.run(f"'{sys.executable}' -m railstoch analyze --json --speeds 5:50:0.5 | head -c 20",
                           shell=True, capture_output=True, text=True, timeout=120)
-    assert proc.stdout == '{"results": [{"spee'
+    assert proc.stdout == '{"results": [{"speed'
     assert "Traceback" not in proc.stderr and "BrokenPipe" not in proc.stderr
 
 
