@@ -89,8 +89,9 @@ def test_a_speed_range_runs_the_batched_engine_with_the_same_results(capsys):
 
 
 def test_a_closed_pipe_ends_quietly():
-    # `railstoch analyze --json | head -c 20`: the reader goes away before the end of the output.
-    proc = subprocess.run(f"'{sys.executable}' -m railstoch analyze --json --speeds 5:50:0.5 | head -c 20",
+    # `railstoch analyze --json | head -c 20`: the reader goes away long before the end of the
+    # output (4501 speeds, ~1.4 MB, far beyond a pipe buffer), so the write itself fails.
+    proc = subprocess.run(f"'{sys.executable}' -m railstoch analyze --json --speeds 5:50:0.01 | head -c 20",
                           shell=True, capture_output=True, text=True, timeout=120)
     assert proc.stdout == '{"results": [{"speed'
     assert "Traceback" not in proc.stderr and "BrokenPipe" not in proc.stderr
