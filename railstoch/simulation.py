@@ -427,8 +427,11 @@ class _Recursion:
             err = np.linalg.norm(recon - self.phi) / max(np.linalg.norm(self.phi), 1e-300)
             if err > 1e-9:
                 raise np.linalg.LinAlgError(f"modal reconstruction error {err:.3g}")
-            real = np.flatnonzero(mu.imag == 0)
-            pairs = np.flatnonzero(mu.imag > 0)
+            # Real modes and conjugate pairs from the eigenvalues of A where known: μ = exp(λ dt)
+            # underflows to 0 + 0j for Re λ dt < -745 and would make a complex pair look real.
+            kind = lam if eig_a is not None else mu
+            real = np.flatnonzero(kind.imag == 0)
+            pairs = np.flatnonzero(kind.imag > 0)
             if len(real) + 2 * len(pairs) != n:
                 raise np.linalg.LinAlgError("eigenvalues not in exact conjugate pairs")
         except np.linalg.LinAlgError as exc:

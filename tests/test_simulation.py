@@ -522,3 +522,21 @@ def test_defective_or_nearly_defective_systems_fall_back_to_the_matrix_recursion
     with pytest.raises(rs.SignalError, match="modal simulation route is not applicable"):
         rs.simulate(sys, dt=0.1, n_steps=10, method="modal")
     assert rs.discretize(sys, 0.1).stationarity_residual < 1e-12  # exact discretisation regardless
+
+
+@pytest.mark.parametrize("contact, dt", [(None, 31.0), (1.4e9, 5.0)])
+def test_modal_route_keeps_complex_pairs_whose_step_factor_underflows(contact, dt):
+    # With Re λ·dt < -745, μ = exp(λ dt) underflows to 0 + 0j for a complex pair; the pair must
+    # still be recursed as a pair (it then carries no memory). The modal and the plain matrix
+    # recursion see the same draws and must give the same record to rounding (1e-9 of σ).
+    sc = rs.default_scenario()
+    if contact is not None:
+        t = sc.track
+        sc = sc.replace(track=rs.Track(t.mass, t.stiffness, t.damping, contact))
+    sys = rs.track_vehicle_system(sc, 30.0, outputs=["u", "M", "F_k", "T"])
+    lam = np.linalg.eigvals(np.asarray(sys.A))
+    assert np.any((np.exp(lam * dt).imag == 0) & (lam.imag != 0))  # the case this test is about
+    modal = rs.simulate(sys, dt=dt, n_steps=2000, rng=3, method="modal")
+    loop = rs.simulate(sys, dt=dt, n_steps=2000, rng=3, method="loop")
+    sd = modal.values.std(axis=0)
+    assert np.max(np.abs(modal.values - loop.values) / sd) < 1e-9
