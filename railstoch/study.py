@@ -21,9 +21,10 @@ with the speed entering only the track filter (:math:`b_1/a_1` is the filter at
 1 m/s). The block polynomials come from the mechanical matrices of all cases at once
 (:mod:`railstoch._batched`), and the variance is the H2 integral of the product,
 evaluated by Åström's Routh-table recursion, which also decides stability. The
-derivation, the scaling of the Laplace variable and the accuracy checks are in
-``docs/studies.md``. Cases whose fast result cannot be trusted to 1e-9 are solved
-again by the exact per-case route (:func:`railstoch.covariance` on
+derivation, the scaling of the Laplace variable and the accuracy (measured: ≤ 1e-9 over
+the typical ranges; up to ~4e-8 for a contact stiffer than ~3e10 N/m below ~1 m/s) are in
+``docs/studies.md``. Cases whose two evaluations (Laplace scalings a factor 4 apart)
+disagree are solved again by the exact per-case route (:func:`railstoch.covariance` on
 :func:`railstoch.track_vehicle_system`); the ``route`` column says which one was used.
 
 Unstable cases are not errors here: their σ and d are NaN, ``stable`` is False,
