@@ -706,7 +706,7 @@ def profile_response(scenario, speed, height, spacing, *, outputs=("M",), vertic
     ``z``, the drive outputs, everything with Hertz contact) the result is exact for
     the interpolated profile; where they do not (``T`` and ``F_k`` with rigid
     contact contain :math:`m_\mathrm{eff}\ddot u`) :math:`\dot u, \ddot u` are
-    estimated by second-order central differences of the samples, so those outputs
+    estimated by ``numpy.gradient`` of the samples (twice for :math:`\ddot u`, a stencil of width 4 steps), so those outputs
     depend on how finely the profile's curvature is resolved (infinitely rough
     profiles have no finite rigid-contact force).
 
