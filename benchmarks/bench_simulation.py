@@ -12,7 +12,6 @@ Run:  python benchmarks/bench_simulation.py [--steps N] [--repeats R]
 from __future__ import annotations
 
 import argparse
-import time
 import tracemalloc
 
 import control as ct
@@ -21,15 +20,7 @@ import numpy as np
 import railstoch as rs
 from railstoch.simulation import DEFAULT_CHUNK
 
-
-def best_of(fn, repeats):
-    best = float("inf")
-    result = None
-    for _ in range(repeats):
-        start = time.perf_counter()
-        result = fn()
-        best = min(best, time.perf_counter() - start)
-    return best, result
+from _timing import best_of
 
 
 def peak_mib(fn):

@@ -28,15 +28,7 @@ import railstoch as rs
 from railstoch.drive import drive_model
 from railstoch.vertical import vertical_model
 
-
-def best_of(fn, repeat):
-    best = np.inf
-    result = None
-    for _ in range(repeat):
-        t = time.perf_counter()
-        result = fn()
-        best = min(best, time.perf_counter() - t)
-    return best, result
+from _timing import best_of
 
 
 def python_control_loop(scenario, speeds):
