@@ -93,7 +93,7 @@ def bench_one_speed(sc, label, repeat):
     t_sens, res = best_of(lambda: rs.sensitivity(sc, [speed]), repeat, clock)
 
     def cold():  # a vehicle not seen before: its vertical and drive blocks are built anew
-        sens._block_cache.clear()
+        sens._forget_blocks()
         return rs.sensitivity(sc, [speed])
 
     t_cold, _ = best_of(cold, repeat, clock)
@@ -102,7 +102,7 @@ def bench_one_speed(sc, label, repeat):
     # The two parts of sensitivity(): the batched complex-step build of the matrices and their
     # derivatives (the model functions, once), and the Schur form, P, L and the inner products.
     t_build_d, (ac, bc, cc, dc) = best_of(lambda: _build(sc, speed), repeat, clock)
-    t_build_cold, _ = best_of(lambda: sens._block_cache.clear() or _build(sc, speed), repeat, clock)
+    t_build_cold, _ = best_of(lambda: sens._forget_blocks() or _build(sc, speed), repeat, clock)
     a, b, c = ac[0, 0].real, bc[0, 0].real, cc[0, 0].real
     t_adj, _ = best_of(lambda: _adjoint(a, b, c, ac, bc, cc), repeat, clock)
     t_nominal, _ = best_of(lambda: _build(sc, speed, nominal_only=True), repeat, clock)

@@ -54,6 +54,7 @@ from ._errors import AccuracyError, ParameterError, SignalError, StabilityError
 from ._lyapunov import LyapunovSolver
 from ._validate import guarded, instance
 from ._warnings import PlausibilityWarning
+from .mechanics import state_matrices
 from .bogie import Bogie, bogie_delays, bogie_system
 from .covariance import DEFAULT_RTOL
 from .loads import level
@@ -356,6 +357,248 @@ def _system(spec, track, blocks, n_blocks, hertz, outputs, block_key=None):
     C = C.copy()
     C[..., t] += (C[..., :, nt:nt + 1] + C[..., :, nt + 1:nt + 2]) * u_row[..., None, :]
     return A, B, C, D
+
+
+# -- one speed: the nominal cascade and its adjoint -------------------------------------------------
+#
+# At one speed the derivatives of all parameters need not pass through the cascade one by
+# one. The system is the track filter (its parameters: the spectrum's and the speed) in series
+# with the vehicle, the vertical model → drive (the other parameters, no speed): so the
+# vehicle with its complex-step derivatives is built once and kept, and each call forms the
+# series connection and the similarity transform for the nominal case only, in real
+# arithmetic. The gradient of each σ² with respect to A, B, c (⟨L P, ·⟩ + ⟨L B, ·⟩ + ⟨c P, ·⟩)
+# is carried back through that connection (the product rule, in reverse) to the filter's and
+# the vehicle's matrices, where it meets their derivatives in one product each.
+
+_VERTICAL_KEYS = ("vehicle.sprung_mass", "vehicle.wheelset_mass", "vehicle.suspension_stiffness",
+                  "vehicle.suspension_damping", "track.mass", "track.stiffness", "track.damping")
+_DRIVE_KEYS = ("drive.motor_inertia", "drive.wheelset_inertia", "drive.shaft_stiffness", "drive.shaft_damping",
+               "drive.motor_torque_slope", "adhesion.adhesion_coefficient", "adhesion.static_wheel_load",
+               "adhesion.creep_slope", "vehicle.wheel_radius")
+
+#: The blocks of the one-speed route (:func:`_part`, :func:`_vehicle`, :func:`_track_part`),
+#: kept by their exact parameter values, the last :data:`PART_CACHE` of them: the vertical
+#: model and the drive each on their own (a change of the drive alone builds the drive
+#: alone), the vehicle they form, the track filter at a speed. Each holds some kB.
+PART_CACHE = 3 * BLOCK_CACHE
+
+_part_cache = collections.OrderedDict()
+
+
+def _forget_blocks():
+    """Empty both stores of built blocks (the next call builds every block anew)."""
+    with _block_lock:
+        _block_cache.clear()
+        _part_cache.clear()
+
+
+def _kept(key, build):
+    """``build()``, kept in the one-speed store under ``key`` (its arrays made read-only)."""
+    with _block_lock:
+        found = _part_cache.get(key)
+        if found is not None:
+            _part_cache.move_to_end(key)
+            return found
+    found = build()
+    for x in found:
+        if isinstance(x, np.ndarray):
+            x.setflags(write=False)
+        elif isinstance(x, list):
+            for y in x:
+                y.setflags(write=False)
+    with _block_lock:
+        _part_cache[key] = found
+        while len(_part_cache) > PART_CACHE:
+            _part_cache.popitem(last=False)
+    return found
+
+
+def _cases(values):
+    """Complex-step columns: row j is parameter j in every case, case 0 nominal, case 1 + j with
+    parameter j moved by i·step; and the steps."""
+    n = values.size
+    steps = _steps(values)
+    columns = np.empty((n, n + 1), dtype=complex)
+    columns[:] = values[:, None]
+    diagonal = np.arange(n)
+    columns[diagonal, diagonal + 1] += 1j * steps
+    return columns, steps
+
+
+def _split_cases(matrices, steps):
+    """(the nominal matrices, real) and their derivatives, one row of all four flattened per
+    parameter (the order A, B, C, D), from the complex-step cases of ``matrices``."""
+    nominal = [np.ascontiguousarray(x[0].real) for x in matrices]
+    flat = np.concatenate([x[1:].imag.reshape(steps.size, -1) for x in matrices], axis=1)
+    flat /= steps[:, None]
+    return nominal, flat
+
+
+def _part(kind, values, hertz):
+    """``(inputs, outputs, [A, B, C, D], steps)`` of the vertical model (``kind="vertical"``,
+    ``values`` in the order of _VERTICAL_KEYS and the contact stiffness with ``hertz``) or the
+    drive (_DRIVE_KEYS) on the complex-step cases of its own parameters (case 0 nominal).
+
+    Through the model's own functions (:func:`railstoch.vertical.vertical_matrices`,
+    :func:`railstoch.drive.drive_matrices`) and the one state-space builder
+    (:func:`railstoch.mechanics.state_matrices`), as :func:`_blocks` builds them."""
+    def build():
+        columns, steps = _cases(values)
+        if kind == "vertical":
+            data = _vertical.vertical_matrices(*columns[:7], columns[7] if hertz else None)
+        else:
+            data = _drive.drive_matrices(*columns)
+        return tuple(data["inputs"]), tuple(data["outputs"]), list(state_matrices(data)[:4]), steps
+
+    return _kept((kind, hertz, values.tobytes()), build)
+
+
+def _vehicle(v_values, d_values, hertz):
+    """``(inputs, outputs, [A, B, C, D], derivatives)`` of the vehicle: the vertical model
+    (:func:`_part`) driving the drive through its wheel force T, states (vertical, drive),
+    outputs the drive's then the vertical model's, and the derivatives in the vertical then
+    the drive parameters (rows; the four matrices flattened), by complex step through the
+    connection as :func:`_system` forms it."""
+    def build():
+        v_in, v_out, (Av, Bv, Cv, Dv), v_steps = _part("vertical", v_values, hertz)
+        _, d_out, (Ad, Bd, Cd, Dd), d_steps = _part("drive", d_values, hertz)
+        n_v, n_d = v_steps.size, d_steps.size
+        # All cases side by side: nominal, the vertical parameters' (drive nominal), the drive's.
+        Av, Bv, Cv, Dv = (np.concatenate([x, np.broadcast_to(x[:1], (n_d, *x.shape[1:]))]) for x in (Av, Bv, Cv, Dv))
+        Ad, Bd, Cd, Dd = (np.concatenate([x[:1], np.broadcast_to(x[:1], (n_v, *x.shape[1:])), x[1:]])
+                          for x in (Ad, Bd, Cd, Dd))
+        iT = v_out.index("T")
+        CvT, DvT = Cv[:, iT:iT + 1], Dv[:, iT:iT + 1]
+        nv, nd = Av.shape[-1], Ad.shape[-1]
+        A = np.zeros((1 + n_v + n_d, nv + nd, nv + nd), dtype=complex)
+        A[:, :nv, :nv] = Av
+        A[:, nv:, :nv] = Bd @ CvT
+        A[:, nv:, nv:] = Ad
+        BdDvT = Bd @ DvT
+        B = np.concatenate([Bv, BdDvT], axis=1)
+        C = np.concatenate([np.concatenate([Dd @ CvT, Cd], axis=2),
+                            np.concatenate([Cv, np.zeros((*Cv.shape[:2], nd))], axis=2)], axis=1)
+        D = np.concatenate([Dd @ DvT, Dv], axis=1)
+        nominal, flat = _split_cases((A, B, C, D), np.concatenate([v_steps, d_steps]))
+        return v_in, (*d_out, *v_out), nominal, flat
+
+    return _kept(("vehicle", hertz, v_values.tobytes(), d_values.tobytes()), build)
+
+
+def _track_part(spec, names, values, v):
+    """``(outputs, [A, B, C, D], derivatives)`` of the track filter (:func:`_track_filter`) at
+    the speed ``v``, derivatives in the spectrum's parameters ``names`` then the speed."""
+    def build():
+        columns, steps = _cases(np.append(values, v))
+        *matrices, outputs = _track_filter(spec, dict(zip(names, columns)), columns[-1], columns.shape[1])
+        return (outputs, *_split_cases(matrices, steps))
+
+    return _kept(("track", spec, values.tobytes(), v), build)
+
+
+@functools.lru_cache(maxsize=32)
+def _selection(track_out, v_out, outputs):
+    """The output rows of the system from the filter's outputs and the vehicle's: S_t, S_V."""
+    s_t, s_v = np.zeros((len(outputs), len(track_out))), np.zeros((len(outputs), len(v_out)))
+    for i, y in enumerate(outputs):
+        if y in v_out:
+            s_v[i, v_out.index(y)] = 1.0
+        else:
+            s_t[i, track_out.index(y)] = 1.0
+    return s_t, s_v
+
+
+def _one_speed(scenario, spec, names, base, v, hertz, outputs):
+    """σ (n_out,) and ∂σ/∂θ (n_out, P) of each output at the one speed ``v`` [m/s].
+
+    The same numbers as :func:`_chunk` for one speed (the same model functions, complex
+    step, cascade and similarity transform; the same solves), with the parameters' derivatives
+    carried through the connection by its adjoint instead of one complex case each. Returns
+    ``None`` where a parameter of the blocks is missing from ``names`` (the general route
+    then serves).
+    """
+    index = {name: j for j, name in enumerate(names)}
+    vkeys = _VERTICAL_KEYS + (("track.contact_stiffness",) if hertz else ())
+    if any(key not in index for key in (*vkeys, *_DRIVE_KEYS)):
+        return None
+    n_par = len(names)
+    t_idx = [j for j, name in enumerate(names[:-1]) if name.startswith("irregularity.")]
+    V_idx = [index[key] for key in (*vkeys, *_DRIVE_KEYS)]
+    track_out, (At, Bt, Ct, Dt), dtrack = _track_part(spec, tuple(names[j] for j in t_idx), base[t_idx], v)
+    t_idx.append(n_par - 1)
+    v_in, V_out, (AV, BV, CV, DV), dV = _vehicle(base[V_idx[:len(vkeys)]], base[V_idx[len(vkeys):]], hertz)
+    if any(u not in track_out for u in v_in):
+        raise SignalError(
+            "input 'ddu' of the vertical model is produced by no block (the rail acceleration is not a finite "
+            "signal for a spectrum falling only as Ω⁻²; use a Hertz contact, `contact_stiffness` [N/m])")
+    sel = [track_out.index(u) for u in v_in]
+    Cts, Dts = Ct[sel], Dt[sel]
+    s_t, s_v = _selection(track_out, V_out, outputs)
+    nt = At.shape[0]
+    n = nt + AV.shape[0]
+    t, V = slice(0, nt), slice(nt, n)
+    # The series connection filter → vehicle, as _system forms it.
+    A = np.zeros((n, n))
+    A[t, t] = At
+    A[V, t] = BV @ Cts
+    A[V, V] = AV
+    B = np.concatenate([Bt, BV @ Dts])
+    DVC = DV @ Cts
+    C = np.concatenate([s_t @ Ct + s_v @ DVC, s_v @ CV], axis=1)
+    D = s_t @ Dt + s_v @ (DV @ Dts)
+    if np.count_nonzero(D):
+        i = int(np.flatnonzero(D[:, 0])[0])
+        raise ParameterError(
+            f"σ of output {outputs[i]!r} is infinite at {v:g} [m/s]: it has a white-noise component "
+            "(with rigid contact the wheel force does; set track.contact_stiffness [N/m])")
+    # Displacements relative to the profile, as _system: A' = T A T⁻¹, B' = T B, C' = C T⁻¹,
+    # T = I - E, T⁻¹ = I + E, E the u row in the rows of z and z_k.
+    u_row = Ct[track_out.index("u")]
+    z = slice(nt, nt + 2)
+    a = A.copy()
+    a[z] -= u_row @ A[t]
+    a[:, t] += (a[:, nt:nt + 1] + a[:, nt + 1:nt + 2]) * u_row
+    b = B.copy()
+    b[z] -= u_row @ B[t]
+    c = C.copy()
+    c[:, t] += (C[:, nt:nt + 1] + C[:, nt + 1:nt + 2]) * u_row
+    P, Ls = _gramians(np.ascontiguousarray(a), b, c, lambda: _unstable(scenario, v), v)
+    Ls = np.stack(Ls)  # (outputs, n, n)
+    n_out = len(outputs)
+    cp = c @ P
+    var = np.einsum("ij,ij->i", cp, c)
+    # The gradient of each σ² with respect to A', B', c' is 2 (L P, L B, c P in its own row).
+    GA = Ls @ P
+    GB = Ls @ b
+    GC = np.zeros((n_out, n_out, n))
+    GC[np.arange(n_out), np.arange(n_out)] = cp
+    # Back through the transform: ⟨G, T X T⁻¹⟩ = ⟨Tᵀ G T⁻ᵀ, X⟩; E moves with the u row too.
+    E = np.zeros((n, n))
+    E[z, t] = u_row
+    T, Tinv = np.eye(n) - E, np.eye(n) + E
+    gE = (T @ A).T @ GA - GA @ (A @ Tinv).T - GB @ B.T + C.T @ GC
+    GA = T.T @ GA @ Tinv.T
+    GB = T.T @ GB
+    GC = GC @ Tinv.T
+    # Back through the connection to the filter's and the vehicle's matrices.
+    GAVt, GBV, GCt = GA[:, V, t], GB[:, V], GC[:, :, t]
+    gBV = GAVt @ Cts.T + GBV @ Dts.T
+    gCts = BV.T @ GAVt + DV.T @ (s_v.T @ GCt)
+    gCt = s_t.T @ GCt
+    gCt[:, sel] += gCts
+    gCt[:, track_out.index("u")] += gE[:, nt, t] + gE[:, nt + 1, t]
+    gDt = np.zeros((n_out, *Dt.shape))
+    gDt[:, sel] = BV.T @ GBV
+    g_track = np.concatenate([GA[:, t, t].reshape(n_out, -1), GB[:, t].reshape(n_out, -1),
+                              gCt.reshape(n_out, -1), gDt.reshape(n_out, -1)], axis=1)
+    g_vehicle = np.concatenate([GA[:, V, V].reshape(n_out, -1), gBV.reshape(n_out, -1),
+                                (s_v.T @ GC[:, :, V]).reshape(n_out, -1),
+                                (s_v.T @ GCt @ Cts.T).reshape(n_out, -1)], axis=1)
+    dvar = np.zeros((n_out, n_par))
+    dvar[:, t_idx] = g_track @ dtrack.T
+    dvar[:, V_idx] = g_vehicle @ dV.T
+    sd = np.sqrt(var)
+    return sd, dvar / sd[:, None]  # ∂σ = ∂σ²/(2σ), ∂σ² = 2 (…)
 
 
 # -- the solves --------------------------------------------------------------------------------------
@@ -686,9 +929,14 @@ def sensitivity(scenario, speeds=None, outputs=None, *, k=3.0, bogie=None):
     S = speeds.size
     d_sigma = {y: np.zeros((S, n_par)) for y in outputs}
     sigma = {y: np.zeros(S) for y in outputs}
-    for start in range(0, S, CHUNK):
-        v = speeds[start:start + CHUNK]
-        _chunk(scenario, spec, names, base, v, hertz, outputs, sigma, d_sigma, start)
+    one = _one_speed(scenario, spec, names, base, float(speeds[0]), hertz, outputs) if S == 1 else None
+    if one is not None:  # one speed: the nominal cascade and its adjoint
+        for i, y in enumerate(outputs):
+            sigma[y][0], d_sigma[y][0] = one[0][i], one[1][i]
+    else:
+        for start in range(0, S, CHUNK):
+            v = speeds[start:start + CHUNK]
+            _chunk(scenario, spec, names, base, v, hertz, outputs, sigma, d_sigma, start)
     return _result(scenario, speeds, names, units, base, outputs, sigma, d_sigma, k)
 
 

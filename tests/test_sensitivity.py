@@ -281,31 +281,39 @@ def test_many_speeds_in_chunks_equal_one_by_one(monkeypatch):
             np.testing.assert_allclose(many.sigma[y][s], r.sigma[y][0], rtol=1e-13)
 
 
-def test_kept_blocks_give_the_numbers_of_a_fresh_build():
-    # The vertical and drive blocks of a vehicle are kept between calls (they depend on no speed):
-    # a call that finds them must give exactly the numbers of one that builds them, a changed
-    # parameter must not find another vehicle's blocks, and the kept arrays cannot be altered.
+@pytest.mark.parametrize("speeds, store, bound", [([25.0], "_part_cache", "PART_CACHE"),
+                                                  ([25.0, 40.0], "_block_cache", "BLOCK_CACHE")])
+def test_kept_blocks_give_the_numbers_of_a_fresh_build(speeds, store, bound):
+    # The vertical and drive blocks of a vehicle are kept between calls (they depend on no speed;
+    # one speed and several take different routes, each with its own store): a call that finds
+    # them must give exactly the numbers of one that builds them, a changed parameter must not
+    # find another vehicle's blocks, and the kept arrays cannot be altered.
     module = importlib.import_module("railstoch.sensitivity")
     sc = default_scenario()
-    module._block_cache.clear()
-    first = sensitivity(sc, [25.0])
-    again = sensitivity(sc, [25.0])
-    module._block_cache.clear()
-    fresh = sensitivity(sc, [25.0])
+    module._forget_blocks()
+    first = sensitivity(sc, speeds)
+    again = sensitivity(sc, speeds)
+    module._forget_blocks()
+    fresh = sensitivity(sc, speeds)
     for res in (first, again):
         np.testing.assert_array_equal(res.d_sigma["M"], fresh.d_sigma["M"])  # the same arithmetic
         np.testing.assert_array_equal(res.sigma["M"], fresh.sigma["M"])
     stiffer = sc.replace(drive=dataclasses.replace(sc.drive, shaft_stiffness=3.3e6))
-    changed = sensitivity(stiffer, [25.0])
-    module._block_cache.clear()
-    np.testing.assert_array_equal(changed.d_sigma["M"], sensitivity(stiffer, [25.0]).d_sigma["M"])
+    changed = sensitivity(stiffer, speeds)
+    module._forget_blocks()
+    np.testing.assert_array_equal(changed.d_sigma["M"], sensitivity(stiffer, speeds).d_sigma["M"])
     assert changed.sigma["M"][0] != fresh.sigma["M"][0]
-    for matrices in next(iter(module._block_cache.values()))[2:]:
+    kept = getattr(module, store)
+    arrays = [x for entry in kept.values() for x in entry if isinstance(x, np.ndarray)]
+    arrays += [y for entry in kept.values() for x in entry if isinstance(x, (list, tuple)) for y in x
+               if isinstance(y, np.ndarray)]
+    assert arrays
+    for matrix in arrays:
         with pytest.raises(ValueError, match="read-only"):
-            matrices[0][...] = 0.0
-    for i in range(module.BLOCK_CACHE + 3):  # the store stays bounded
-        sensitivity(sc.replace(drive=dataclasses.replace(sc.drive, shaft_damping=400.0 + i)), [25.0])
-    assert len(module._block_cache) == module.BLOCK_CACHE
+            matrix[...] = 0.0
+    for i in range(getattr(module, bound) + 3):  # the store stays bounded
+        sensitivity(sc.replace(drive=dataclasses.replace(sc.drive, shaft_damping=400.0 + i)), speeds)
+    assert len(kept) == getattr(module, bound)
 
 
 def test_ranked_and_json_rows():
