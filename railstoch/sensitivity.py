@@ -497,6 +497,13 @@ def _track_part(spec, names, values, v):
 
 
 @functools.lru_cache(maxsize=32)
+def _eye(n):
+    eye = np.eye(n)
+    eye.setflags(write=False)
+    return eye
+
+
+@functools.lru_cache(maxsize=32)
 def _selection(track_out, v_out, outputs):
     """The output rows of the system from the filter's outputs and the vehicle's: S_t, S_V."""
     s_t, s_v = np.zeros((len(outputs), len(track_out))), np.zeros((len(outputs), len(v_out)))
@@ -532,6 +539,8 @@ def _one_speed(scenario, spec, names, base, v, hertz, outputs):
             "input 'ddu' of the vertical model is produced by no block (the rail acceleration is not a finite "
             "signal for a spectrum falling only as Ω⁻²; use a Hertz contact, `contact_stiffness` [N/m])")
     sel = [track_out.index(u) for u in v_in]
+    if sel == list(range(len(sel))):  # the filter's first outputs (always, u du ddu or u): a view
+        sel = slice(0, len(sel))
     Cts, Dts = Ct[sel], Dt[sel]
     s_t, s_v = _selection(track_out, V_out, outputs)
     nt = At.shape[0]
@@ -563,19 +572,23 @@ def _one_speed(scenario, spec, names, base, v, hertz, outputs):
     c = C.copy()
     c[:, t] += (C[:, nt:nt + 1] + C[:, nt + 1:nt + 2]) * u_row
     P, Ls = _gramians(np.ascontiguousarray(a), b, c, lambda: _unstable(scenario, v), v)
-    Ls = np.stack(Ls)  # (outputs, n, n)
     n_out = len(outputs)
+    Ls = Ls[0][None] if n_out == 1 else np.stack(Ls)  # (outputs, n, n)
     cp = c @ P
     var = np.einsum("ij,ij->i", cp, c)
     # The gradient of each σ² with respect to A', B', c' is 2 (L P, L B, c P in its own row).
     GA = Ls @ P
     GB = Ls @ b
-    GC = np.zeros((n_out, n_out, n))
-    GC[np.arange(n_out), np.arange(n_out)] = cp
+    if n_out == 1:
+        GC = cp[None]
+    else:
+        GC = np.zeros((n_out, n_out, n))
+        GC[np.arange(n_out), np.arange(n_out)] = cp
     # Back through the transform: ⟨G, T X T⁻¹⟩ = ⟨Tᵀ G T⁻ᵀ, X⟩; E moves with the u row too.
     E = np.zeros((n, n))
     E[z, t] = u_row
-    T, Tinv = np.eye(n) - E, np.eye(n) + E
+    eye = _eye(n)
+    T, Tinv = eye - E, eye + E
     gE = (T @ A).T @ GA - GA @ (A @ Tinv).T - GB @ B.T + C.T @ GC
     GA = T.T @ GA @ Tinv.T
     GB = T.T @ GB
