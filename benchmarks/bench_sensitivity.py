@@ -4,9 +4,10 @@
     python benchmarks/bench_sensitivity.py --quick    # smaller sizes, for a smoke run
 
 (a) All parameters' sensitivities at one speed (:func:`railstoch.sensitivity`, ~20
-    parameters, from one Schur form, two Lyapunov solves and one batched complex-step
-    build of the matrices), for a vehicle seen in an earlier call (its speed-independent
-    vertical and drive blocks are kept) and for a new one (built anew), against
+    parameters, from one Schur form, two Lyapunov solves, the nominal system and the
+    adjoint of its connection), for a vehicle seen in an earlier call (its speed-independent
+    vertical and drive blocks and their complex-step derivatives are kept), for a new one
+    (built anew) and for one whose drive alone is new, against
     (a1) one covariance solve of a system already built (``covariance(sys, ["M"])``),
     (a2) the σ_M of one speed as :func:`railstoch.analyze` gets it (build the system
          with ``track_vehicle_system`` and solve), and
@@ -56,68 +57,75 @@ def finite_differences(sc, speed):
     return out
 
 
-def _build(sc, speed, nominal_only=False):
+def _parts(sc):
+    """The one-speed route's pieces: (spectrum, names, values, vertical and drive values, hertz)."""
     spec = sens._factored(sc.irregularity)
     table = sensitivity_parameters(sc)
     names = (*table, "speed")
     base = np.array([v for v, _ in table.values()])
-    K = 1 if nominal_only else len(names) + 1
-    blocks, track = {}, {}
-    for j, name in enumerate(names[:-1]):
-        column = np.full(K, base[j], dtype=complex)
-        if not nominal_only:
-            column[1 + j] += 1j * 1e-20 * (abs(base[j]) or 1.0)
-        (track if name.startswith("irregularity.") else blocks)[name] = column[None] if name.startswith(
-            "irregularity.") else column
-    speed_column = np.full((1, K), speed, dtype=complex)
-    if not nominal_only:
-        speed_column[0, -1] += 1j * 1e-20 * speed
-    track["speed"] = speed_column
-    return sens._system(spec, track, blocks, K, sc.track.contact_stiffness is not None, ("M",))
-
-
-def _adjoint(a, b, c, ac, bc, cc):
-    p, ls = sens._gramians(a, b, c, lambda: None)
-    h = 1.0  # the scale does not change the cost
-    lp, lb, cp = ls[0] @ p, ls[0] @ b, c[0] @ p
-    return 2.0 * (np.einsum("jab,ab->j", ac[0, 1:].imag / h, lp) + np.einsum("jab,ab->j", bc[0, 1:].imag / h, lb)
-                  + cc[0, 1:, 0].imag @ cp)
+    hertz = sc.track.contact_stiffness is not None
+    vkeys = sens._VERTICAL_KEYS + (("track.contact_stiffness",) if hertz else ())
+    v_values = base[[names.index(k) for k in vkeys]]
+    d_values = base[[names.index(k) for k in sens._DRIVE_KEYS]]
+    return spec, names, base, v_values, d_values, hertz
 
 
 def bench_one_speed(sc, label, repeat):
     clock = time.thread_time
     speed = 30.0
+    fast = 30 * repeat  # calls of well under a millisecond: many repeats, so that the best is the cost
     system = rs.track_vehicle_system(sc, speed)
-    t_cov, cov = best_of(lambda: rs.covariance(system, ["M"]), repeat, clock)
+    t_cov, cov = best_of(lambda: rs.covariance(system, ["M"]), fast, clock)
     t_build, _ = best_of(lambda: rs.covariance(rs.track_vehicle_system(sc, speed), ["M"]), repeat, clock)
-    t_sens, res = best_of(lambda: rs.sensitivity(sc, [speed]), repeat, clock)
+    t_again, res = best_of(lambda: rs.sensitivity(sc, [speed]), fast, clock)
+    others = iter(speed * (1.0 + 1e-9 * np.arange(1, 100_000)))  # the same physics, but a speed not seen
 
-    def cold():  # a vehicle not seen before: its vertical and drive blocks are built anew
+    def new_speed():  # the same vehicle at another speed: the vehicle is kept, the track filter built
+        return rs.sensitivity(sc, [next(others)])
+
+    t_sens, _ = best_of(new_speed, fast, clock)
+
+    def cold():  # a vehicle not seen before: every kept block (and the track filter) is built anew
         sens._forget_blocks()
         return rs.sensitivity(sc, [speed])
 
-    t_cold, _ = best_of(cold, repeat, clock)
+    t_cold, _ = best_of(cold, fast, clock)
+    drives = iter(np.linspace(400.0, 600.0, 100_000))
+
+    def new_drive():  # one drive parameter changed: the vertical model and the track filter are kept
+        return rs.sensitivity(sc.replace(drive=dataclasses.replace(sc.drive, shaft_damping=next(drives))), [speed])
+
+    t_drive, _ = best_of(new_drive, fast, clock)
     t_fd, fd = best_of(lambda: finite_differences(sc, speed), 1, clock)
     n_par = len(res.parameters)
-    # The two parts of sensitivity(): the batched complex-step build of the matrices and their
-    # derivatives (the model functions, once), and the Schur form, P, L and the inner products.
-    t_build_d, (ac, bc, cc, dc) = best_of(lambda: _build(sc, speed), repeat, clock)
-    t_build_cold, _ = best_of(lambda: sens._forget_blocks() or _build(sc, speed), repeat, clock)
-    a, b, c = ac[0, 0].real, bc[0, 0].real, cc[0, 0].real
-    t_adj, _ = best_of(lambda: _adjoint(a, b, c, ac, bc, cc), repeat, clock)
-    t_nominal, _ = best_of(lambda: _build(sc, speed, nominal_only=True), repeat, clock)
+    # The pieces of the one-speed route.
+    spec, names, base, v_values, d_values, hertz = _parts(sc)
+    t_idx = [j for j, name in enumerate(names[:-1]) if name.startswith("irregularity.")]
+    t_names = tuple(names[j] for j in t_idx)
+    t_vehicle, _ = best_of(lambda: sens._forget_blocks() or sens._vehicle(v_values, d_values, hertz), fast, clock)
+    t_track, _ = best_of(lambda: sens._forget_blocks() or sens._track_part(spec, t_names, base[t_idx], speed),
+                         fast, clock)
+    t_one, _ = best_of(lambda: sens._one_speed(sc, spec, names, base, speed, hertz, ("M",)), fast, clock)
+    a = np.asarray(system.A, dtype=float)
+    b = np.asarray(system.B, dtype=float)
+    c = np.asarray(system.C, dtype=float)[[system.output_labels.index("M")]]
+    t_solves, _ = best_of(lambda: sens._gramians(a, b, c, lambda: None), fast, clock)
     dev = max(abs(fd[name] / res.d_sigma["M"][0, res.parameters.index(name)] - 1) for name in fd
               if abs(res.elasticity["M"][0, res.parameters.index(name)]) > 1e-2)
     print(f"(a) {label}: all {n_par} sensitivities at {speed:g} m/s, σ_M = {res.sigma['M'][0]:.6g} N m "
           f"(covariance: {cov.std('M'):.6g})")
-    print(f"    sensitivity(), same vehicle as before {t_sens * 1e3:8.3f} ms")
+    print(f"    sensitivity(), same vehicle as before {t_sens * 1e3:8.3f} ms   (at another speed; "
+          f"at the same speed again {t_again * 1e3:.3f} ms = {t_again / t_cov:.2f}x (a1))")
     print(f"    sensitivity(), a new vehicle          {t_cold * 1e3:8.3f} ms   (its blocks built: "
           f"+{(t_cold - t_sens) * 1e3:.3f} ms)")
+    print(f"    sensitivity(), one drive value new    {t_drive * 1e3:8.3f} ms   (the drive and the vehicle built)")
     print(f"    (a1) covariance() of a built system   {t_cov * 1e3:8.3f} ms   ratio {t_sens / t_cov:6.2f}x "
-          f"same vehicle, {t_cold / t_cov:6.2f}x new vehicle (goal <= 3x)")
-    print(f"         of which the complex-step build  {t_build_d * 1e3:8.3f} ms ({t_build_cold * 1e3:.3f} ms with "
-          f"the blocks built), the solves and sums {t_adj * 1e3:.3f} ms = {t_adj / t_cov:.2f}x (a1)")
-    print(f"         (the same build of the nominal matrices alone, blocks kept: {t_nominal * 1e3:.3f} ms)")
+          f"same vehicle, {t_cold / t_cov:6.2f}x new vehicle, {t_drive / t_cov:6.2f}x new drive (goal <= 3x)")
+    print(f"         of which P and L (Schur form, two refined solves) {t_solves * 1e3:.3f} ms = "
+          f"{t_solves / t_cov:.2f}x (a1); the connection, transform and adjoint "
+          f"{(t_one - t_solves) * 1e3:.3f} ms; the checks, table and result {(t_again - t_one) * 1e3:.3f} ms")
+    print(f"         a new vehicle's blocks and derivatives {t_vehicle * 1e3:.3f} ms (the model functions and "
+          f"state_matrices on complex arrays), the track filter's {t_track * 1e3:.3f} ms")
     print(f"    (a2) build + covariance (analyze)     {t_build * 1e3:8.3f} ms   ratio {t_sens / t_build:6.2f}x")
     print(f"    (a3) central differences, {len(fd)} params {t_fd * 1e3:8.1f} ms   ratio {t_sens / t_fd:6.3f}x "
           f"(max rel. deviation from the exact values {dev:.1e} for |e| > 1e-2)")

@@ -376,28 +376,35 @@ _DRIVE_KEYS = ("drive.motor_inertia", "drive.wheelset_inertia", "drive.shaft_sti
                "drive.motor_torque_slope", "adhesion.adhesion_coefficient", "adhesion.static_wheel_load",
                "adhesion.creep_slope", "vehicle.wheel_radius")
 
-#: The blocks of the one-speed route (:func:`_part`, :func:`_vehicle`, :func:`_track_part`),
-#: kept by their exact parameter values, the last :data:`PART_CACHE` of them: the vertical
-#: model and the drive each on their own (a change of the drive alone builds the drive
-#: alone), the vehicle they form, the track filter at a speed. Each holds some kB.
+#: The blocks of the one-speed route (:func:`_part`, :func:`_vehicle`), kept by their exact
+#: parameter values, the last :data:`PART_CACHE` of them: the vertical model and the drive each
+#: on their own (a change of the drive alone builds the drive alone) and the vehicle they form.
+#: Each holds some kB.
 PART_CACHE = 3 * BLOCK_CACHE
 
+#: Track filters of the one-speed route (:func:`_track_part`) kept [-]: a filter depends on the
+#: speed, so a session that runs through the speeds one call at a time would only churn a
+#: larger store; a few cover a designer's loop over vehicles at fixed speeds.
+TRACK_CACHE = 4
+
 _part_cache = collections.OrderedDict()
+_track_cache = collections.OrderedDict()
 
 
 def _forget_blocks():
-    """Empty both stores of built blocks (the next call builds every block anew)."""
+    """Empty the stores of built blocks and filters (the next call builds every one anew)."""
     with _block_lock:
         _block_cache.clear()
         _part_cache.clear()
+        _track_cache.clear()
 
 
-def _kept(key, build):
-    """``build()``, kept in the one-speed store under ``key`` (its arrays made read-only)."""
+def _kept(key, build, store=_part_cache, size=PART_CACHE):
+    """``build()``, kept in ``store`` under ``key`` (its arrays made read-only)."""
     with _block_lock:
-        found = _part_cache.get(key)
+        found = store.get(key)
         if found is not None:
-            _part_cache.move_to_end(key)
+            store.move_to_end(key)
             return found
     found = build()
     for x in found:
@@ -407,9 +414,9 @@ def _kept(key, build):
             for y in x:
                 y.setflags(write=False)
     with _block_lock:
-        _part_cache[key] = found
-        while len(_part_cache) > PART_CACHE:
-            _part_cache.popitem(last=False)
+        store[key] = found
+        while len(store) > size:
+            store.popitem(last=False)
     return found
 
 
@@ -493,7 +500,7 @@ def _track_part(spec, names, values, v):
         *matrices, outputs = _track_filter(spec, dict(zip(names, columns)), columns[-1], columns.shape[1])
         return (outputs, *_split_cases(matrices, steps))
 
-    return _kept(("track", spec, values.tobytes(), v), build)
+    return _kept((spec, values.tobytes(), v), build, _track_cache, TRACK_CACHE)
 
 
 @functools.lru_cache(maxsize=32)

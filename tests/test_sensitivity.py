@@ -281,6 +281,34 @@ def test_many_speeds_in_chunks_equal_one_by_one(monkeypatch):
             np.testing.assert_allclose(many.sigma[y][s], r.sigma[y][0], rtol=1e-13)
 
 
+
+@pytest.mark.parametrize("make, outputs", [(default_scenario, ("M", "z", "dz_k", "u")),
+                                           (hertz_scenario, ("M", "T", "omega", "z_p", "du")),
+                                           (custom_scenario, ("M", "F_k"))])
+def test_one_speed_route_equals_the_batched_cascade(make, outputs):
+    # One speed goes through the nominal connection and its adjoint (_one_speed), several through
+    # the complex-step cases of every parameter in the cascade (_chunk): two routes to the same
+    # derivatives. The matrices agree to rounding (the products of the connection are associated
+    # differently), the solves are the same: σ to 1e-13 (ε amplified by the Lyapunov operator's
+    # condition; the creep force F_k, a small difference of large correlated terms, is itself only
+    # accurate to ~1e-13 on either route: 8e-14 from covariance() at 4 m/s; M agrees to 1e-15),
+    # the elasticities to 1e-11 (each summed over ~n² terms in another order, ε·cond ~1e-12
+    # relative to σ; observed ≤ 1e-12).
+    module = importlib.import_module("railstoch.sensitivity")
+    sc = make()
+    for speed in (4.0, 55.0):
+        res = sensitivity(sc, [speed], outputs=outputs)
+        spec = _factored(sc.irregularity)
+        names, base = res.parameters, res.values[0, :-1]
+        sigma = {y: np.zeros(1) for y in outputs}
+        d_sigma = {y: np.zeros((1, len(names))) for y in outputs}
+        module._chunk(sc, spec, names, base, np.array([speed]), sc.track.contact_stiffness is not None, outputs,
+                      sigma, d_sigma, 0)
+        for y in outputs:
+            np.testing.assert_allclose(res.sigma[y], sigma[y], rtol=1e-13)
+            np.testing.assert_allclose(res.elasticity[y][0], res.values[0] * d_sigma[y][0] / sigma[y][0],
+                                       rtol=0, atol=1e-11)
+
 @pytest.mark.parametrize("speeds, store, bound", [([25.0], "_part_cache", "PART_CACHE"),
                                                   ([25.0, 40.0], "_block_cache", "BLOCK_CACHE")])
 def test_kept_blocks_give_the_numbers_of_a_fresh_build(speeds, store, bound):
