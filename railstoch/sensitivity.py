@@ -522,6 +522,19 @@ def _selection(track_out, v_out, outputs):
     return s_t, s_v
 
 
+@functools.lru_cache(maxsize=32)
+def _layout(names, hertz):
+    """The rows of ``names`` that the filter and the vehicle take (``(the spectrum's, the filter's
+    (the spectrum's and the speed, last), the vehicle's, the number of the vertical model's)``),
+    or ``None`` if a block's parameter is not among them."""
+    index = {name: j for j, name in enumerate(names)}
+    vkeys = _VERTICAL_KEYS + (("track.contact_stiffness",) if hertz else ())
+    if any(key not in index for key in (*vkeys, *_DRIVE_KEYS)):
+        return None
+    t_idx = [j for j, name in enumerate(names[:-1]) if name.startswith("irregularity.")]
+    return t_idx, [*t_idx, len(names) - 1], [index[key] for key in (*vkeys, *_DRIVE_KEYS)], len(vkeys)
+
+
 def _one_speed(scenario, spec, names, base, v, hertz, outputs):
     """σ (n_out,) and ∂σ/∂θ (n_out, P) of each output at the one speed ``v`` [m/s].
 
@@ -531,16 +544,13 @@ def _one_speed(scenario, spec, names, base, v, hertz, outputs):
     ``None`` where a parameter of the blocks is missing from ``names`` (the general route
     then serves).
     """
-    index = {name: j for j, name in enumerate(names)}
-    vkeys = _VERTICAL_KEYS + (("track.contact_stiffness",) if hertz else ())
-    if any(key not in index for key in (*vkeys, *_DRIVE_KEYS)):
+    layout = _layout(names, hertz)
+    if layout is None:
         return None
+    t_idx, t_rows, V_idx, n_vert = layout
     n_par = len(names)
-    t_idx = [j for j, name in enumerate(names[:-1]) if name.startswith("irregularity.")]
-    V_idx = [index[key] for key in (*vkeys, *_DRIVE_KEYS)]
     track_out, (At, Bt, Ct, Dt), dtrack = _track_part(spec, tuple(names[j] for j in t_idx), base[t_idx], v)
-    t_idx.append(n_par - 1)
-    v_in, V_out, (AV, BV, CV, DV), dV = _vehicle(base[V_idx[:len(vkeys)]], base[V_idx[len(vkeys):]], hertz)
+    v_in, V_out, (AV, BV, CV, DV), dV = _vehicle(base[V_idx[:n_vert]], base[V_idx[n_vert:]], hertz)
     if any(u not in track_out for u in v_in):
         raise SignalError(
             "input 'ddu' of the vertical model is produced by no block (the rail acceleration is not a finite "
@@ -550,35 +560,38 @@ def _one_speed(scenario, spec, names, base, v, hertz, outputs):
         sel = slice(0, len(sel))
     Cts, Dts = Ct[sel], Dt[sel]
     s_t, s_v = _selection(track_out, V_out, outputs)
+    u_row = Ct[track_out.index("u")]
     nt = At.shape[0]
     n = nt + AV.shape[0]
     t, V = slice(0, nt), slice(nt, n)
-    # The series connection filter → vehicle, as _system forms it.
-    A = np.zeros((n, n))
-    A[t, t] = At
-    A[V, t] = BV @ Cts
-    A[V, V] = AV
-    B = np.concatenate([Bt, BV @ Dts])
-    DVC = DV @ Cts
-    C = np.concatenate([s_t @ Ct + s_v @ DVC, s_v @ CV], axis=1)
+    # The series connection filter → vehicle, as _system forms it, with the displacements z, z_k
+    # (the vehicle's first two states) measured from the profile: A' = T A T⁻¹, B' = T B,
+    # c' = c T⁻¹ with T = I - E, T⁻¹ = I + E, E the u row in the rows of z and z_k. A has no
+    # block [t, V], so the transform moves the block [V, t] of A, the rows z, z_k of B and the
+    # columns t of c only (the same operations in the same order as _system).
+    X = BV @ Cts
+    X[:2] -= u_row @ At
+    w = AV[:, 0] + AV[:, 1]
+    X += w[:, None] * u_row
+    a = np.zeros((n, n))
+    a[t, t] = At
+    a[V, t] = X
+    a[V, V] = AV
+    BVD = BV @ Dts
+    BVD[:2] -= u_row @ Bt
+    b = np.concatenate([Bt, BVD])
+    c_V = s_v @ CV
+    c_t = s_t @ Ct + s_v @ (DV @ Cts)
+    cz = c_V[:, 0] + c_V[:, 1]
+    c_t += cz[:, None] * u_row
+    c = np.concatenate([c_t, c_V], axis=1)
     D = s_t @ Dt + s_v @ (DV @ Dts)
     if np.count_nonzero(D):
         i = int(np.flatnonzero(D[:, 0])[0])
         raise ParameterError(
             f"σ of output {outputs[i]!r} is infinite at {v:g} [m/s]: it has a white-noise component "
             "(with rigid contact the wheel force does; set track.contact_stiffness [N/m])")
-    # Displacements relative to the profile, as _system: A' = T A T⁻¹, B' = T B, C' = C T⁻¹,
-    # T = I - E, T⁻¹ = I + E, E the u row in the rows of z and z_k.
-    u_row = Ct[track_out.index("u")]
-    z = slice(nt, nt + 2)
-    a = A.copy()
-    a[z] -= u_row @ A[t]
-    a[:, t] += (a[:, nt:nt + 1] + a[:, nt + 1:nt + 2]) * u_row
-    b = B.copy()
-    b[z] -= u_row @ B[t]
-    c = C.copy()
-    c[:, t] += (C[:, nt:nt + 1] + C[:, nt + 1:nt + 2]) * u_row
-    P, Ls = _gramians(np.ascontiguousarray(a), b, c, lambda: _unstable(scenario, v), v)
+    P, Ls = _gramians(a, b, c, lambda: _unstable(scenario, v), v)
     n_out = len(outputs)
     Ls = Ls[0][None] if n_out == 1 else np.stack(Ls)  # (outputs, n, n)
     cp = c @ P
@@ -591,35 +604,38 @@ def _one_speed(scenario, spec, names, base, v, hertz, outputs):
     else:
         GC = np.zeros((n_out, n_out, n))
         GC[np.arange(n_out), np.arange(n_out)] = cp
-    # Back through the transform: ⟨G, T X T⁻¹⟩ = ⟨Tᵀ G T⁻ᵀ, X⟩; E moves with the u row too.
-    E = np.zeros((n, n))
-    E[z, t] = u_row
-    eye = _eye(n)
-    T, Tinv = eye - E, eye + E
-    gE = (T @ A).T @ GA - GA @ (A @ Tinv).T - GB @ B.T + C.T @ GC
-    GA = T.T @ GA @ Tinv.T
-    GB = T.T @ GB
-    GC = GC @ Tinv.T
-    # Back through the connection to the filter's and the vehicle's matrices.
-    GAVt, GBV, GCt = GA[:, V, t], GB[:, V], GC[:, :, t]
-    gBV = GAVt @ Cts.T + GBV @ Dts.T
-    gCts = BV.T @ GAVt + DV.T @ (s_v.T @ GCt)
+    # Back through the transform and the connection (the product rule in reverse), to the
+    # gradient with respect to the filter's matrices (g_u: its u row through E) and the vehicle's.
+    GX, GBV, GCt = GA[:, V, t], GB[:, V], GC[:, :, t]
+    GXz, GBz = GX[:, 0] + GX[:, 1], GBV[:, 0] + GBV[:, 1]
+    gAt = GA[:, t, t] - u_row[:, None] * GXz[:, None, :]
+    gBt = GB[:, t] - u_row[:, None] * GBz[:, None, :]
+    g_u = w @ GX - GXz @ At.T - GBz * Bt[:, 0] + cz @ GCt
+    gAV = GA[:, V, V].copy()
+    GXu = GX @ u_row
+    gAV[:, :, 0] += GXu
+    gAV[:, :, 1] += GXu
+    gBV = GX @ Cts.T + GBV @ Dts.T
+    svGCt = s_v.T @ GCt
+    gCts = BV.T @ GX + DV.T @ svGCt
+    gCV = GC[:, :, V].copy()
+    GCu = GCt @ u_row
+    gCV[:, :, 0] += GCu
+    gCV[:, :, 1] += GCu
     gCt = s_t.T @ GCt
     gCt[:, sel] += gCts
-    gCt[:, track_out.index("u")] += gE[:, nt, t] + gE[:, nt + 1, t]
+    gCt[:, track_out.index("u")] += g_u
     gDt = np.zeros((n_out, *Dt.shape))
     gDt[:, sel] = BV.T @ GBV
-    g_track = np.concatenate([GA[:, t, t].reshape(n_out, -1), GB[:, t].reshape(n_out, -1),
-                              gCt.reshape(n_out, -1), gDt.reshape(n_out, -1)], axis=1)
-    g_vehicle = np.concatenate([GA[:, V, V].reshape(n_out, -1), gBV.reshape(n_out, -1),
-                                (s_v.T @ GC[:, :, V]).reshape(n_out, -1),
-                                (s_v.T @ GCt @ Cts.T).reshape(n_out, -1)], axis=1)
+    g_track = np.concatenate([gAt.reshape(n_out, -1), gBt.reshape(n_out, -1), gCt.reshape(n_out, -1),
+                              gDt.reshape(n_out, -1)], axis=1)
+    g_vehicle = np.concatenate([gAV.reshape(n_out, -1), gBV.reshape(n_out, -1),
+                                (s_v.T @ gCV).reshape(n_out, -1), (svGCt @ Cts.T).reshape(n_out, -1)], axis=1)
     dvar = np.zeros((n_out, n_par))
-    dvar[:, t_idx] = g_track @ dtrack.T
+    dvar[:, t_rows] = g_track @ dtrack.T
     dvar[:, V_idx] = g_vehicle @ dV.T
     sd = np.sqrt(var)
     return sd, dvar / sd[:, None]  # ∂σ = ∂σ²/(2σ), ∂σ² = 2 (…)
-
 
 # -- the solves --------------------------------------------------------------------------------------
 
