@@ -27,7 +27,12 @@ parameter → matrix functions (:func:`railstoch.vertical.vertical_matrices`,
 :math:`\partial_\theta A = \operatorname{Im} A(\theta + i h)/h` with
 :math:`h = 10^{-20}|\theta|`: exact to rounding, because those functions are
 analytic in their arguments (sums, products, a matrix inverse) and no difference of
-nearly equal numbers is formed. All parameters are perturbed in one batched call.
+nearly equal numbers is formed. At several speeds all parameters are perturbed in one
+batched call through the whole cascade. At one speed each block is evaluated on the cases
+of its own parameters only and the cascade is formed once, for the nominal parameters: the
+gradient of σ² with respect to A, B and c (the matrices L P, L B, c P) is carried back
+through the connection of the track filter and the vehicle (the product rule in reverse) and
+meets each block's derivatives in one product.
 For a bogie (``sensitivity(..., bogie=…)``) the delayed cross terms of the covariance are
 differentiated too, through their own adjoints and the adjoint of the Fréchet derivative
 of the delayed transition; its matrices come from central differences.
@@ -541,11 +546,13 @@ def _one_speed(scenario, spec, names, base, v, hertz, outputs):
     The same numbers as :func:`_chunk` for one speed (the same model functions, complex
     step, cascade and similarity transform; the same solves), with the parameters' derivatives
     carried through the connection by its adjoint instead of one complex case each. Returns
-    ``None`` where a parameter of the blocks is missing from ``names`` (the general route
-    then serves).
+    ``None`` where the general route must serve: a parameter of the blocks missing from
+    ``names``, or a drive that depends on the speed (an adhesion law's linearisation, built per
+    speed: it reaches the system as a per-speed drive block of :func:`_system`, not as the
+    kept vehicle of this route).
     """
     layout = _layout(names, hertz)
-    if layout is None:
+    if layout is None or adhesion_laws.speed_dependent(scenario.adhesion):
         return None
     t_idx, t_rows, V_idx, n_vert = layout
     n_par = len(names)
@@ -965,8 +972,9 @@ def sensitivity(scenario, speeds=None, outputs=None, *, k=3.0, bogie=None):
     S = speeds.size
     d_sigma = {y: np.zeros((S, n_par)) for y in outputs}
     sigma = {y: np.zeros(S) for y in outputs}
+    # One speed: the nominal connection and its adjoint (None where it does not apply: the chunks).
     one = _one_speed(scenario, spec, names, base, float(speeds[0]), hertz, outputs) if S == 1 else None
-    if one is not None:  # one speed: the nominal cascade and its adjoint
+    if one is not None:
         for i, y in enumerate(outputs):
             sigma[y][0], d_sigma[y][0] = one[0][i], one[1][i]
     else:
