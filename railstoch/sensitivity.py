@@ -469,32 +469,48 @@ def _vehicle(v_values, d_values, hertz):
     """``(inputs, outputs, [A, B, C, D], derivatives)`` of the vehicle: the vertical model
     (:func:`_part`) driving the drive through its wheel force T, states (vertical, drive),
     outputs the drive's then the vertical model's, and the derivatives in the vertical then
-    the drive parameters (rows; the four matrices flattened), by complex step through the
-    connection as :func:`_system` forms it."""
+    the drive parameters (rows; the four matrices flattened).
+
+    The connection is that of :func:`_system`; its derivatives follow from each block's
+    complex-step derivatives by the product rule (a vertical parameter moves the vertical
+    block only, a drive parameter the drive only)."""
     def build():
-        v_in, v_out, (Av, Bv, Cv, Dv), v_steps = _part("vertical", v_values, hertz)
-        _, d_out, (Ad, Bd, Cd, Dd), d_steps = _part("drive", d_values, hertz)
-        n_v, n_d = v_steps.size, d_steps.size
-        # All cases side by side: nominal, the vertical parameters' (drive nominal), the drive's.
-        Av, Bv, Cv, Dv = (np.concatenate([x, np.broadcast_to(x[:1], (n_d, *x.shape[1:]))]) for x in (Av, Bv, Cv, Dv))
-        Ad, Bd, Cd, Dd = (np.concatenate([x[:1], np.broadcast_to(x[:1], (n_v, *x.shape[1:])), x[1:]])
-                          for x in (Ad, Bd, Cd, Dd))
+        v_in, v_out, v_cases, v_steps = _part("vertical", v_values, hertz)
+        _, d_out, d_cases, d_steps = _part("drive", d_values, hertz)
+        (Av, Bv, Cv, Dv), (dAv, dBv, dCv, dDv) = _nominal_and_derivatives(v_cases, v_steps)
+        (Ad, Bd, Cd, Dd), (dAd, dBd, dCd, dDd) = _nominal_and_derivatives(d_cases, d_steps)
         iT = v_out.index("T")
-        CvT, DvT = Cv[:, iT:iT + 1], Dv[:, iT:iT + 1]
-        nv, nd = Av.shape[-1], Ad.shape[-1]
-        A = np.zeros((1 + n_v + n_d, nv + nd, nv + nd), dtype=complex)
-        A[:, :nv, :nv] = Av
-        A[:, nv:, :nv] = Bd @ CvT
-        A[:, nv:, nv:] = Ad
-        BdDvT = Bd @ DvT
-        B = np.concatenate([Bv, BdDvT], axis=1)
-        C = np.concatenate([np.concatenate([Dd @ CvT, Cd], axis=2),
-                            np.concatenate([Cv, np.zeros((*Cv.shape[:2], nd))], axis=2)], axis=1)
-        D = np.concatenate([Dd @ DvT, Dv], axis=1)
-        nominal, flat = _split_cases((A, B, C, D), np.concatenate([v_steps, d_steps]))
-        return v_in, (*d_out, *v_out), nominal, flat
+        CvT, DvT, dCvT, dDvT = Cv[iT:iT + 1], Dv[iT:iT + 1], dCv[:, iT:iT + 1], dDv[:, iT:iT + 1]
+        nv, nd, n_y = Av.shape[0], Ad.shape[0], Cd.shape[0]
+        pv, pd = v_steps.size, d_steps.size
+        n, p, nu, ny = nv + nd, pv + pd, Bv.shape[1], n_y + Cv.shape[0]
+        v, d = slice(0, nv), slice(nv, n)
+        A = np.zeros((n, n))
+        A[v, v], A[d, v], A[d, d] = Av, Bd @ CvT, Ad
+        B = np.concatenate([Bv, Bd @ DvT])
+        C = np.zeros((ny, n))
+        C[:n_y, v], C[:n_y, d], C[n_y:, v] = Dd @ CvT, Cd, Cv
+        D = np.concatenate([Dd @ DvT, Dv])
+        dA = np.zeros((p, n, n))
+        dA[:pv, v, v], dA[:pv, d, v] = dAv, Bd @ dCvT
+        dA[pv:, d, v], dA[pv:, d, d] = dBd @ CvT, dAd
+        dB = np.zeros((p, n, nu))
+        dB[:pv, v], dB[:pv, d], dB[pv:, d] = dBv, Bd @ dDvT, dBd @ DvT
+        dC = np.zeros((p, ny, n))
+        dC[:pv, :n_y, v], dC[:pv, n_y:, v] = Dd @ dCvT, dCv
+        dC[pv:, :n_y, v], dC[pv:, :n_y, d] = dDd @ CvT, dCd
+        dD = np.zeros((p, ny, nu))
+        dD[:pv, :n_y], dD[:pv, n_y:], dD[pv:, :n_y] = Dd @ dDvT, dDv, dDd @ DvT
+        flat = np.concatenate([x.reshape(p, -1) for x in (dA, dB, dC, dD)], axis=1)
+        return v_in, (*d_out, *v_out), [A, B, C, D], flat
 
     return _kept(("vehicle", hertz, v_values.tobytes(), d_values.tobytes()), build)
+
+
+def _nominal_and_derivatives(cases, steps):
+    """The nominal matrices (real) and their derivatives (one per parameter) of complex-step cases."""
+    return ([np.ascontiguousarray(x[0].real) for x in cases],
+            [x[1:].imag / steps.reshape(-1, *(1,) * (x.ndim - 1)) for x in cases])
 
 
 def _track_part(spec, names, values, v):
