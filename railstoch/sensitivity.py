@@ -514,14 +514,70 @@ def _nominal_and_derivatives(cases, steps):
 
 
 def _track_part(spec, names, values, v):
-    """``(outputs, [A, B, C, D], derivatives)`` of the track filter (:func:`_track_filter`) at
-    the speed ``v``, derivatives in the spectrum's parameters ``names`` then the speed."""
+    """``(outputs, [A, B, C, D], derivatives)`` of the track filter of :func:`_track_filter` at
+    the speed ``v``, derivatives in the spectrum's parameters ``names`` then the speed.
+
+    The filter's coefficients are homogeneous in v: with every corner scaled by v,
+    a_j(v) = v^(n-j) a_j(1) and b0_j(v) = v^(m-j) b0_j(1), and the gain is
+    √(πK v^(2(n-m)-1)). So the polynomials at unit speed are kept per spectrum (and its
+    complex-step cases), and a new speed costs the powers of v (complex in the speed's case)
+    and the companion form."""
     def build():
-        columns, steps = _cases(np.append(values, v))
-        *matrices, outputs = _track_filter(spec, dict(zip(names, columns)), columns[-1], columns.shape[1])
-        return (outputs, *_split_cases(matrices, steps))
+        a1, b1, pk, cases, exponent, n_rows = _unit_filter(spec, names, values)
+        n, m = a1.shape[0] - 1, b1.shape[0] - 1
+        speed = np.full(cases, v, dtype=complex)
+        step = COMPLEX_STEP * v
+        speed[-1] += 1j * step
+        powers = speed ** np.arange(max(n, m) + 1)[:, None]  # (power, case)
+        a = a1 * powers[n::-1]
+        b = (np.sqrt(pk * speed ** exponent) * b1) * powers[m::-1]
+        A = np.zeros((cases, n, n), dtype=complex)
+        A[:, np.arange(n - 1), np.arange(1, n)] = 1.0
+        A[:, n - 1] = -a[:n].T
+        B = np.zeros((cases, n, 1), dtype=complex)
+        B[:, n - 1, 0] = 1.0
+        # Row k (u, du, ddu): Σ_j b_j ξ^(j+k), with ξ^(n) = -a·x + w (as _track_filter, the same operations).
+        C = np.zeros((cases, n_rows, n), dtype=complex)
+        D = np.zeros((cases, n_rows, 1), dtype=complex)
+        for k in range(n_rows):
+            top = min(m, n - 1 - k)
+            C[:, k, k:k + top + 1] = b[:top + 1].T
+            if m + k >= n:
+                C[:, k] -= b[n - k][:, None] * a[:n].T
+                D[:, k, 0] = b[n - k]
+        steps = np.append(_steps(values), step)
+        return (_TRACK_OUTPUTS[:n_rows], *_split_cases((A, B, C, D), steps))
 
     return _kept((spec, values.tobytes(), v), build, _track_cache, TRACK_CACHE)
+
+
+@functools.lru_cache(maxsize=16)
+def _unit_filter_cached(spec, names, key):
+    values = np.frombuffer(key)
+    columns, _ = _cases(values)
+    cases = values.size + 1
+    p = dict(zip(names, columns))
+    # As _track_filter at v = 1: the corner polynomials of every case (the speed's case nominal).
+    pole_scales = [p[f"irregularity.pole_{i}"] / abs(g[0]) for i, g in enumerate(spec.poles, 1)]
+    zero_scales = [p[f"irregularity.zero_{i}"] / abs(g[0]) if abs(g[0]) > 0 else 1.0
+                   for i, g in enumerate(spec.zeros, 1)]
+    a1 = _corner_poly(spec.poles, pole_scales, 1.0)
+    b1 = _corner_poly(spec.zeros, zero_scales, 1.0)
+    n, m = len(a1) - 1, len(b1) - 1
+    stack = lambda poly: np.stack([np.broadcast_to(np.asarray(c, dtype=complex), (cases,)) for c in poly])  # noqa: E731
+    a1, b1 = stack(a1), stack(b1)
+    a1, b1 = np.concatenate([a1, a1[:, :1]], axis=1), np.concatenate([b1, b1[:, :1]], axis=1)  # + the speed's
+    pk = math.pi * np.append(p["irregularity.amplitude"], p["irregularity.amplitude"][0])
+    for x in (a1, b1, pk):
+        x.setflags(write=False)
+    return a1, b1, pk, cases + 1, 2 * (n - m) - 1, min(3, n - m + 1)
+
+
+def _unit_filter(spec, names, values):
+    """``(a(1), b0(1), πK, the number of cases, 2(n-m)-1, output rows)`` of the
+    filter at unit speed, per complex-step case (rows: ascending powers of s; columns: the
+    nominal case, one per spectrum parameter, and the speed's case, nominal here)."""
+    return _unit_filter_cached(spec, names, np.ascontiguousarray(values, dtype=float).tobytes())
 
 
 @functools.lru_cache(maxsize=32)
