@@ -50,6 +50,7 @@ from ._errors import AccuracyError, ParameterError, ScenarioError, SpectrumError
 from ._validate import finite, nonnegative, positive, scenario_argument, shown
 from .covariance import covariance
 from .frequency import output_psd
+from .parameters import _quantity, field_unit
 from .system import track_vehicle_system
 
 __all__ = [
@@ -88,9 +89,12 @@ MIN_CROSSINGS = 10.0
 SHARE_TOLERANCE = 1e-6
 
 
-def _check(obj, spec):
-    for field, (check, unit) in spec.items():
-        object.__setattr__(obj, field, check(field, getattr(obj, field), unit))
+def _check(obj, names):
+    """Check the fields ``names`` of ``obj``, in that order, by their declarations."""
+    fields = {f.name: f.metadata for f in dataclasses.fields(obj)}
+    for name in names:
+        meta = fields[name]
+        object.__setattr__(obj, name, meta["check"](name, getattr(obj, name), meta["unit"]))
 
 
 @dataclasses.dataclass(frozen=True)
@@ -124,28 +128,39 @@ class Shaft:
     railstoch.ParameterError: `inner_diameter` must be < `outer_diameter` = 0.16 [m], got 0.16
     """
 
-    outer_diameter: float | None = None
-    inner_diameter: float = 0.0
-    stress_per_torque: float | None = None
-    stress_concentration: float = 1.0
-    ultimate_strength: float | None = None
+    # The [shaft] keys of a scenario file are these fields and those of SNCurve (docs/fatigue.md).
+    outer_diameter: float | None = _quantity(
+        "m", positive, symbol="d_o", default=None,
+        description=r"> 0; with `inner_diameter`: $\tau = 16 M d_o/(\pi(d_o^4 - d_i^4))$")
+    inner_diameter: float = _quantity(
+        "m", nonnegative, symbol="d_i", admissible="≥ 0, < `outer_diameter`", default=0.0,
+        description=r"*optional*, default 0 (solid); $0 \le d_i < d_o$; only with `outer_diameter`")
+    stress_per_torque: float | None = _quantity(
+        "Pa/(N m)", positive, symbol="s", default=None,
+        description="> 0, for any other section; exactly one of this and `outer_diameter`")
+    stress_concentration: float = _quantity(
+        "-", finite, symbol="K_t", admissible="≥ 1", default=1.0,
+        description="*optional*, default 1; ≥ 1 (keyway, shoulder, gear-tooth root)")
+    ultimate_strength: float | None = _quantity(
+        "Pa", positive, symbol="S_u", default=None,
+        description="*optional*: Goodman correction, in the stress of the S–N curve (shear for a shaft)")
 
     def __post_init__(self):
+        unit = lambda name: field_unit(Shaft, name)  # noqa: E731 (the declared units)
         if (self.outer_diameter is None) == (self.stress_per_torque is None):
-            raise ParameterError("give exactly one of `outer_diameter` [m] and `stress_per_torque` [Pa/(N m)]")
-        spec = {"stress_concentration": (finite, "-")}
-        if self.outer_diameter is not None:
-            spec.update({"outer_diameter": (positive, "m"), "inner_diameter": (nonnegative, "m")})
-        else:
-            spec["stress_per_torque"] = (positive, "Pa/(N m)")
+            raise ParameterError(f"give exactly one of `outer_diameter` [{unit('outer_diameter')}] and "
+                                 f"`stress_per_torque` [{unit('stress_per_torque')}]")
+        names = ["stress_concentration"]
+        names += ["outer_diameter", "inner_diameter"] if self.outer_diameter is not None else ["stress_per_torque"]
         if self.ultimate_strength is not None:
-            spec["ultimate_strength"] = (positive, "Pa")
-        _check(self, spec)
+            names.append("ultimate_strength")
+        _check(self, names)
         if self.outer_diameter is not None and not self.inner_diameter < self.outer_diameter:
-            raise ParameterError(f"`inner_diameter` must be < `outer_diameter` = {self.outer_diameter:g} [m], "
-                                 f"got {self.inner_diameter:g}")
+            raise ParameterError(f"`inner_diameter` must be < `outer_diameter` = {self.outer_diameter:g} "
+                                 f"[{unit('outer_diameter')}], got {self.inner_diameter:g}")
         if not self.stress_concentration >= 1.0:
-            raise ParameterError(f"`stress_concentration` must be >= 1 [-], got {self.stress_concentration!r}")
+            raise ParameterError(f"`stress_concentration` must be >= 1 [{unit('stress_concentration')}], "
+                                 f"got {self.stress_concentration!r}")
 
     @property
     def stress_factor(self):
@@ -197,13 +212,16 @@ class SNCurve:
     64000000.0
     """
 
-    sn_slope: float
-    sn_reference_stress: float
-    sn_reference_cycles: float = 2.0e6
+    sn_slope: float = _quantity("-", positive, symbol="k",
+                                description=r"> 0; $N S_a^k = C$ with $S_a$ the stress **amplitude**")
+    sn_reference_stress: float = _quantity("Pa", positive, symbol=r"S_\mathrm{ref}",
+                                           description="> 0, amplitude at `sn_reference_cycles`")
+    # Required in a scenario file, though it has a default here (scenario.SCHEMA says so).
+    sn_reference_cycles: float = _quantity("-", positive, symbol=r"N_\mathrm{ref}", description="> 0",
+                                           default=2.0e6)
 
     def __post_init__(self):
-        _check(self, {"sn_slope": (positive, "-"), "sn_reference_stress": (positive, "Pa"),
-                      "sn_reference_cycles": (positive, "-")})
+        _check(self, ("sn_slope", "sn_reference_stress", "sn_reference_cycles"))
 
     def cycles(self, amplitude):
         """Cycles to failure [-] at the stress ``amplitude`` [Pa]."""
@@ -239,33 +257,39 @@ class DutyCycle:
     railstoch.ParameterError: `shares` must sum to 1 [-] within 1e-06, got 1.1
     """
 
-    speeds: tuple
-    shares: tuple
-    trip_length_km: float
-    design_life_km: float | None = None
-    design_life_hours: float | None = None
+    # The [duty] keys of a scenario file (docs/fatigue.md); speeds and shares are checked each.
+    speeds: tuple = _quantity("m/s", positive, symbol="v_i", admissible="non-empty list, each > 0",
+                              description="non-empty list, each > 0")
+    shares: tuple = _quantity(
+        "-", nonnegative, symbol="p_i", admissible=f"list, each ≥ 0, sum 1 within {SHARE_TOLERANCE:g}",
+        description="share of running time at each speed, each ≥ 0, one per speed, sum 1 within "
+                    f"$10^{{{round(math.log10(SHARE_TOLERANCE))}}}$")
+    trip_length_km: float = _quantity("km", positive, symbol="L",
+                                      description=r"> 0; every trip is one start–stop cycle $0 \to M_0 \to 0$")
+    design_life_km: float | None = _quantity("km", positive, default=None,
+                                             description="> 0; exactly one of this and `design_life_hours`")
+    design_life_hours: float | None = _quantity("h", positive, default=None, description="> 0, hours of running")
 
     def __post_init__(self):
-        speeds = tuple(positive("speeds", v, "m/s") for v in self.speeds)
-        shares = tuple(nonnegative("shares", s, "-") for s in self.shares)
+        unit = lambda name: field_unit(DutyCycle, name)  # noqa: E731 (the declared units)
+        speeds = tuple(positive("speeds", v, unit("speeds")) for v in self.speeds)
+        shares = tuple(nonnegative("shares", s, unit("shares")) for s in self.shares)
         if not speeds:
-            raise ParameterError("`speeds` must hold at least one speed [m/s]")
+            raise ParameterError(f"`speeds` must hold at least one speed [{unit('speeds')}]")
         if len(shares) != len(speeds):
-            raise ParameterError(f"`shares` must give one share [-] per speed: {len(speeds)} speeds, "
+            raise ParameterError(f"`shares` must give one share [{unit('shares')}] per speed: {len(speeds)} speeds, "
                                  f"{len(shares)} shares")
         total = math.fsum(shares)
         if not abs(total - 1.0) <= SHARE_TOLERANCE:
-            raise ParameterError(f"`shares` must sum to 1 [-] within {SHARE_TOLERANCE:g}, got {total:.12g}")
+            raise ParameterError(f"`shares` must sum to 1 [{unit('shares')}] within {SHARE_TOLERANCE:g}, "
+                                 f"got {total:.12g}")
         object.__setattr__(self, "speeds", speeds)
         object.__setattr__(self, "shares", shares)
-        object.__setattr__(self, "trip_length_km", positive("trip_length_km", self.trip_length_km, "km"))
+        _check(self, ("trip_length_km",))
         if (self.design_life_km is None) == (self.design_life_hours is None):
-            raise ParameterError("give exactly one of `design_life_km` [km] and `design_life_hours` [h]")
-        if self.design_life_km is not None:
-            object.__setattr__(self, "design_life_km", positive("design_life_km", self.design_life_km, "km"))
-        else:
-            object.__setattr__(self, "design_life_hours",
-                               positive("design_life_hours", self.design_life_hours, "h"))
+            raise ParameterError(f"give exactly one of `design_life_km` [{unit('design_life_km')}] and "
+                                 f"`design_life_hours` [{unit('design_life_hours')}]")
+        _check(self, ("design_life_km",) if self.design_life_km is not None else ("design_life_hours",))
 
     @property
     def mean_speed(self):
@@ -804,9 +828,8 @@ class FatigueSetup:
 
 
 #: Keys of ``[shaft]`` that go to :class:`Shaft` and to :class:`SNCurve`.
-_SHAFT_KEYS = ("outer_diameter", "inner_diameter", "stress_per_torque", "stress_concentration",
-               "ultimate_strength")
-_SN_KEYS = ("sn_slope", "sn_reference_stress", "sn_reference_cycles")
+_SHAFT_KEYS = tuple(f.name for f in dataclasses.fields(Shaft))
+_SN_KEYS = tuple(f.name for f in dataclasses.fields(SNCurve))
 
 
 def _section_error(where, name, exc):
@@ -833,16 +856,18 @@ def fatigue_sections(shaft_section, duty_section, where):
     if shaft_section is not None:
         values = {key: shaft_section[key] for key in _SHAFT_KEYS if key in shaft_section}
         if "inner_diameter" in values and "outer_diameter" not in values:
-            raise ScenarioError(f"{where}: [shaft] `inner_diameter` [m] needs `outer_diameter` [m]; "
-                                "with `stress_per_torque` [Pa/(N m)] give neither")
+            unit = lambda name: field_unit(Shaft, name)  # noqa: E731 (the declared units)
+            raise ScenarioError(f"{where}: [shaft] `inner_diameter` [{unit('inner_diameter')}] needs `outer_diameter` "
+                                f"[{unit('outer_diameter')}]; with `stress_per_torque` [{unit('stress_per_torque')}] "
+                                "give neither")
         try:
             shaft = Shaft(**values)
             sn_curve = SNCurve(**{key: shaft_section[key] for key in _SN_KEYS})
         except ParameterError as exc:
             raise _section_error(where, "shaft", exc) from None
     if duty_section is not None:
-        speeds = _list_of_numbers(duty_section, "speeds", "m/s", where)
-        shares = _list_of_numbers(duty_section, "shares", "-", where)
+        speeds = _list_of_numbers(duty_section, "speeds", field_unit(DutyCycle, "speeds"), where)
+        shares = _list_of_numbers(duty_section, "shares", field_unit(DutyCycle, "shares"), where)
         try:
             duty = DutyCycle(speeds, shares, duty_section["trip_length_km"],
                              design_life_km=duty_section.get("design_life_km"),

@@ -8,7 +8,8 @@ Two independent evaluations of the PSD of an output are provided:
 * :func:`paper_psd`, the paper's route (eqs. 11–15, 23–25, 28): the temporal track
   spectrum :math:`g_{uu}` straight from its formula (no shaping filter), the frequency
   functions :math:`H(i\omega)` and :math:`\chi(i\omega)` of the vertical and torsional
-  second-order models (eqs. 13, 24, no state-space form), chained through
+  second-order models (eqs. 13, 24, no state-space form; the models themselves are the
+  scenario's, :meth:`railstoch.Scenario.mechanical_models`), chained through
   :math:`\tilde T`. Because the excitation is scalar, the spectral-density matrices of
   eqs. (10), (12), (23), (25) are of rank one and eqs. (15) and (28) reduce to
   :math:`g_{yy} = |G_{y\tilde T}|^2\,|G_{\tilde T u}|^2\,g_{uu}`.
@@ -204,17 +205,15 @@ def paper_psd(scenario, speed, output, frequency, *, sides, per):
     >>> bool(np.allclose(a, b, rtol=1e-8))
     True
     """
-    from .drive import drive_mechanics
-    from .vertical import vertical_mechanics
-
     scenario = scenario_argument(scenario)
     if getattr(scenario, "bogie", None) is not None:  # the paper's single wheelset
         raise SignalError(f"scenario {scenario.source} has a [bogie] section: paper_psd is the paper's single "
                           "wheelset; use output_psd of railstoch.bogie_system")
     omega, jacobian = _to_rad(frequency, per)
     w = np.abs(omega).ravel()
-    vertical = vertical_mechanics(scenario.vehicle, scenario.track)
-    drive = drive_mechanics(scenario.drive, scenario.adhesion, scenario.vehicle.wheel_radius, speed=speed)
+    # The models come from the scenario, which builds them from its parameters (L5 above the
+    # models of L2): this kernel only evaluates and chains their frequency responses.
+    vertical, drive = scenario.mechanical_models(speed)
     derivative = {"u": lambda s: np.ones_like(s), "du": lambda s: s, "ddu": lambda s: s**2}
     s = 1j * w
     excitation = np.stack([derivative[name](s) for name in vertical.inputs], axis=1)  # (n_w, n_in)

@@ -46,23 +46,43 @@ MIN_SPEED, MAX_SPEED = 0.1, 200.0
 PLAUSIBLE_SPEEDS = (0.5, 100.0)
 
 
-def _quantity(unit, check, typical=None, source="", *, plausible=None, hard=None, hints=None,
-              default=dataclasses.MISSING):
-    """A parameter field with its unit, check and bounds, declared once (the registry).
+def _declaration(unit, check, typical=None, source="", *, plausible=None, hard=None, hints=None,
+                 admissible=None, symbol="", description=""):
+    """The metadata of one quantity, declared once (the registry): unit, check and bounds.
 
     ``typical`` is the typical range of the domain notes (``None``: the notes give
     none, so no plausibility check); ``plausible`` defaults to it widened by
     :data:`PLAUSIBLE_WIDENING`, ``hard`` to the plausible range widened by
     :data:`HARD_WIDENING`; either bound may be ``None`` (no bound). A value of 0 of a
     non-negative quantity (no damper, no creep slope) is admissible and plausible.
+    ``admissible`` says in words what the check admits where neither the hard bounds nor
+    the check's sign say it (``"≥ 1"``, ``"true or false"``); ``symbol`` (LaTeX) and
+    ``description`` are the key's entry in the scenario reference.
     """
     if plausible is None and typical is not None:
         plausible = (typical[0] / PLAUSIBLE_WIDENING, typical[1] * PLAUSIBLE_WIDENING)
     if hard is None and plausible is not None:
         hard = (plausible[0] / HARD_WIDENING, plausible[1] * HARD_WIDENING)
-    metadata = {"unit": unit, "check": check, "typical": typical, "plausible": plausible,
-                "hard": hard or (None, None), "source": source, "hints": hints}
-    return dataclasses.field(default=default, metadata=metadata)
+    return {"unit": unit, "check": check, "typical": typical, "plausible": plausible,
+            "hard": hard or (None, None), "source": source, "hints": hints, "admissible": admissible,
+            "symbol": symbol, "description": description}
+
+
+def _quantity(unit, check, typical=None, source="", *, default=dataclasses.MISSING, **declaration):
+    """A parameter field with its unit, check and bounds, declared once (the registry); the
+    arguments are those of :func:`_declaration`."""
+    return dataclasses.field(default=default, metadata=_declaration(unit, check, typical, source, **declaration))
+
+
+def field_unit(cls, name):
+    """The declared unit of the field ``name`` of a parameter class (or of an instance).
+
+    Examples
+    --------
+    >>> field_unit(Drive, "shaft_stiffness")
+    'N m/rad'
+    """
+    return {f.name: f for f in dataclasses.fields(cls)}[name].metadata["unit"]
 
 
 def parameter_table(cls):
@@ -194,9 +214,22 @@ def _range_text(bounds):
 _CHECK_BOUNDS = {positive: "> 0", nonnegative: "≥ 0", finite: "finite"}
 
 
-def bounds_table():
+def _admissible_text(meta):
+    lo, hi = meta["hard"]
+    if meta.get("admissible"):
+        return meta["admissible"]
+    if lo is None and hi is None:
+        return _CHECK_BOUNDS.get(meta["check"], "see the class")
+    return f"{_fmt(lo) if lo is not None else '0'} – {_fmt(hi) if hi is not None else '∞'}"
+
+
+def bounds_table(sections=None):
     """The reference table of every parameter's unit and ranges, in Markdown, derived from the
     declarations (the table of ``docs/scenario.md``, which a test keeps equal to it).
+
+    ``sections`` is ``[(section, {key: declaration})]`` in the order of the table; by default
+    the four parameter classes and the running speeds (:func:`railstoch.scenario.bounds_table`
+    adds the other sections of a scenario file).
 
     Examples
     --------
@@ -206,20 +239,94 @@ def bounds_table():
     >>> lines[2]
     '| `vehicle.sprung_mass` | kg | 1.7e+04 – 2e+04 | 1.7e+03 – 2e+05 | 1.7 – 2e+08 |'
     """
+    if sections is None:
+        sections = [*((section, parameter_table(cls)) for section, cls in zip(SECTIONS, (Vehicle, Track, Drive, Adhesion))),
+                    ("analysis", ANALYSIS_KEYS)]
     lines = ["| key | unit | typical | plausible (warning outside) | admissible (error outside) |",
              "|---|---|---|---|---|"]
-    for section, cls in zip(SECTIONS, (Vehicle, Track, Drive, Adhesion)):
-        for name, meta in parameter_table(cls).items():
-            lo, hi = meta["hard"]
-            if lo is None and hi is None:
-                hard = _CHECK_BOUNDS.get(meta["check"], "see the class")
-            else:
-                hard = f"{_fmt(lo) if lo is not None else '0'} – {_fmt(hi) if hi is not None else '∞'}"
+    for section, table in sections:
+        for name, meta in table.items():
             lines.append(f"| `{section}.{name}` | {meta['unit']} | {_range_text(meta['typical'])} | "
-                         f"{_range_text(meta['plausible'])} | {hard} |")
-    lines.append(f"| `analysis.speeds` | {SPEED_META['unit']} | {_range_text(SPEED_META['typical'])} | "
-                 f"{_range_text(SPEED_META['plausible'])} | {_range_text((MIN_SPEED, MAX_SPEED))} |")
+                         f"{_range_text(meta['plausible'])} | {_admissible_text(meta)} |")
     return "\n".join(lines)
+
+
+def reference_rows(section, table):
+    """The rows of the scenario reference for the keys of one section, in Markdown: key, symbol,
+    unit and description, each from its declaration (``docs/scenario.md``, ``docs/fatigue.md``).
+
+    Examples
+    --------
+    >>> print(reference_rows("irregularity", IRREGULARITY_KEYS).splitlines()[0])
+    | `[irregularity]` | `spectrum` | | name | `german-low`, `german-high`, `fra-1` … `fra-6`, `tbt3352`, `custom` or `measured` |
+    """
+    rows = []
+    for i, (name, meta) in enumerate(table.items()):
+        head = f"`[{section}]`" if i == 0 else ""
+        symbol = f"${meta['symbol']}$" if meta.get("symbol") else ""
+        rows.append(f"| {head} | `{name}` | {symbol} | {meta['unit']} | {meta['description']} |".replace("|  |", "| |"))
+    return "\n".join(rows)
+
+
+#: The ``[analysis]`` section: the running speeds [m/s], admissible ``MIN_SPEED`` … ``MAX_SPEED``.
+ANALYSIS_KEYS = {"speeds": {**SPEED_META, "check": check_speed, "hard": (MIN_SPEED, MAX_SPEED), "hints": None,
+                            "source": "", "admissible": None, "symbol": "v", "required": True,
+                            "description": f"non-empty list, each {MIN_SPEED:g}–{MAX_SPEED:g} (see below)"}}
+
+
+def _irregularity_key(unit, *, required=False, **declaration):
+    return {**_declaration(unit, None, **declaration), "required": required}
+
+
+#: The keys of a scenario's ``[irregularity]`` section, which names a spectrum or a measured
+#: profile rather than the fields of one class: key → declaration (unit, admissible values,
+#: symbol, description; ``required``). The checks themselves are those of the spectrum, the
+#: measured record and the band (:mod:`railstoch.spectra`, :mod:`railstoch.measured`,
+#: :mod:`railstoch.bands`); the band edges' bounds are :data:`railstoch.bands.BAND_EDGE_LIMITS`
+#: (a test keeps the two equal).
+IRREGULARITY_KEYS = {
+    "spectrum": _irregularity_key(
+        "name", required=True, admissible="a spectrum name",
+        description="`german-low`, `german-high`, `fra-1` … `fra-6`, `tbt3352`, `custom` or `measured`"),
+    "longest_wavelength": _irregularity_key(
+        "m", admissible="> 0", symbol=r"\lambda_0",
+        description="required for `fra-*` (the cut-off that makes the spectrum stationary); *optional* for "
+                    "`measured`: the longest wavelength of the PSD estimate and of the fit (default length/8); "
+                    "refused otherwise"),
+    "numerator": _irregularity_key(
+        "m²/(rad/m)·(rad/m)^2k", admissible="list of numbers", symbol="n_k",
+        description=r"only for `custom` (required there): coefficients $n_k$ of $S(\Omega) = \sum n_k\Omega^{2k} "
+                    r"/ \sum d_k\Omega^{2k}$ [m²/(rad/m)], ascending powers of $\Omega^2$"),
+    "denominator": _irregularity_key(
+        "(rad/m)^2k", admissible="list of numbers", symbol="d_k",
+        description=r"only for `custom` (required there): coefficients $d_k$ of the denominator, ascending "
+                    r"powers of $\Omega^2$"),
+    "profile": _irregularity_key(
+        "path", admissible="a CSV file",
+        description="only for `measured` (required there): CSV of position [m], level [m], relative to the "
+                    "scenario file ([measured track](measured_track.md))"),
+    "shortest_wavelength": _irregularity_key(
+        "m", admissible="> 0", symbol=r"\lambda_\min",
+        description="*optional*, `measured`: the shortest wavelength of the PSD estimate and of the fit "
+                    "(default 4 spacings)"),
+    "resample": _irregularity_key(
+        "bool", admissible="true or false",
+        description="*optional*, `measured`: interpolate an unevenly spaced record linearly (default false)"),
+    "band": _irregularity_key(
+        "name", admissible="D1, D2 or D3",
+        description="*optional*, any spectrum: limit it to the EN 13848 band `D1` (3–25 m), `D2` (25–70 m) or "
+                    "`D3` (70–150 m)"),
+    "band_shortest_wavelength": _irregularity_key(
+        "m", hard=(1e-3, 1e5), symbol=r"\lambda_1",
+        description="*optional*, any spectrum, instead of `band`: the short edge of the band (either edge or both)"),
+    "band_longest_wavelength": _irregularity_key(
+        "m", hard=(1e-3, 1e5), symbol=r"\lambda_2",
+        description="*optional*, any spectrum, instead of `band`: the long edge of the band (either edge or both)"),
+    "band_order": _irregularity_key(
+        "-", admissible="an integer 1 … 8", symbol="N",
+        description="*optional*: Butterworth order of the band edges, 1 … 8, default 2 (roll-off $20N$ "
+                    "dB/decade)"),
+}
 
 
 def scenario_plausibility(scenario, speeds=None):

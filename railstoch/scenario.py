@@ -22,18 +22,22 @@ from ._validate import NUMERICAL_ERRORS, clip, shown
 from .bogie import bogie_static_wheel_load, parse_bogie_section
 from .adhesion import speed_dependent
 from .drive import drive_mechanics
-from .fatigue import FatigueSetup, fatigue_sections
+from .fatigue import DutyCycle, FatigueSetup, Shaft, SNCurve, fatigue_sections
 from .measured import scenario_irregularity
 from .parameters import (
+    ANALYSIS_KEYS,
+    IRREGULARITY_KEYS,
     Adhesion,
     Drive,
     Track,
     Vehicle,
-    SPEED_META,
     adhesion_coefficient_from_tractive_effort,
     check_speed,
     mean_shaft_torque,
+    parameter_table,
 )
+from .parameters import bounds_table as _bounds_table
+from .parameters import reference_rows as _reference_rows
 from .spectra import RationalSpectrum, get_spectrum
 from .vertical import vertical_mechanics
 
@@ -45,10 +49,11 @@ __all__ = ["Scenario", "load_scenario", "parse_scenario", "default_scenario", "D
 MAX_FILE_SIZE = 1_000_000
 
 
-def parameter_keys(cls, *, optional=(), extra=None):
+def parameter_keys(cls, *, optional=(), required=(), extra=None):
     """The scenario keys of a parameter class, from its field declarations (the registry):
     ``{key: unit}``, ``"?"`` marking an optional key (a field with a default, or one of
-    ``optional``); ``extra`` maps a key after which further file-only keys follow.
+    ``optional``, unless it is one of ``required``); ``extra`` maps a key after which
+    further file-only keys follow.
 
     Examples
     --------
@@ -57,55 +62,82 @@ def parameter_keys(cls, *, optional=(), extra=None):
     """
     keys = {}
     for field in dataclasses.fields(cls):
-        is_optional = field.default is not dataclasses.MISSING or field.name in optional
+        is_optional = (field.default is not dataclasses.MISSING or field.name in optional) and field.name not in required
         keys[field.name + ("?" if is_optional else "")] = field.metadata["unit"]
         keys.update((extra or {}).get(field.name, {}))
     return keys
 
 
-#: Units of every scenario key, by section; "?" marks an optional key. The parameter
-#: sections come from the declarations of their classes (railstoch.parameters).
+def declared_keys(table):
+    """The scenario keys of a declared table (``{key: declaration}`` with ``required``), as
+    :func:`parameter_keys` gives them for a class.
+
+    Examples
+    --------
+    >>> list(declared_keys(IRREGULARITY_KEYS))[:3]
+    ['spectrum', 'longest_wavelength?', 'numerator?']
+    """
+    return {key + ("" if meta["required"] else "?"): meta["unit"] for key, meta in table.items()}
+
+
+#: Units of every scenario key, by section; "?" marks an optional key. Every section is
+#: derived from declarations: the parameter classes (railstoch.parameters), the fatigue
+#: classes Shaft, SNCurve and DutyCycle (railstoch.fatigue), and the declared tables of
+#: [irregularity] and [analysis] (railstoch.parameters.IRREGULARITY_KEYS, ANALYSIS_KEYS).
 SCHEMA = {
     "vehicle": parameter_keys(Vehicle),
     "track": parameter_keys(Track),
-    "irregularity": {
-        "spectrum": "name",
-        "longest_wavelength?": "m",
-        "numerator?": "m²/(rad/m)·(rad/m)^2k",
-        "denominator?": "(rad/m)^2k",
-        "profile?": "path",
-        "shortest_wavelength?": "m",
-        "resample?": "bool",
-        "band?": "name",
-        "band_shortest_wavelength?": "m",
-        "band_longest_wavelength?": "m",
-        "band_order?": "-",
-    },
+    "irregularity": declared_keys(IRREGULARITY_KEYS),
     "drive": parameter_keys(Drive),
     # μ0 may be given as the tractive effort F_k0 = μ0 T0 instead, and T0 defaults to the
     # weight on the wheelset: both are optional in the file, though required in Adhesion;
     # the creep slope β is required by the paper's law only (checked in parse_scenario).
     "adhesion": parameter_keys(Adhesion, optional=("adhesion_coefficient", "static_wheel_load", "creep_slope"),
                                extra={"adhesion_coefficient": {"tractive_effort?": "N"}}),
-    "analysis": {"speeds": SPEED_META["unit"]},
-    "shaft": {
-        "outer_diameter?": "m",
-        "inner_diameter?": "m",
-        "stress_per_torque?": "Pa/(N m)",
-        "stress_concentration?": "-",
-        "ultimate_strength?": "Pa",
-        "sn_slope": "-",
-        "sn_reference_stress": "Pa",
-        "sn_reference_cycles": "-",
-    },
-    "duty": {
-        "speeds": "m/s",
-        "shares": "-",
-        "trip_length_km": "km",
-        "design_life_km?": "km",
-        "design_life_hours?": "h",
-    },
+    "analysis": declared_keys(ANALYSIS_KEYS),
+    # N_ref has a default in SNCurve (the usual 2·10⁶ of the S–N standards) but a scenario
+    # file states it: the curve is the designer's, not railstoch's.
+    "shaft": {**parameter_keys(Shaft), **parameter_keys(SNCurve, required=("sn_reference_cycles",))},
+    "duty": parameter_keys(DutyCycle),
 }
+
+#: The declarations behind each section of :data:`SCHEMA` (``[adhesion]``'s file-only
+#: ``tractive_effort`` aside): ``{section: {key: declaration}}``, in the order of the file.
+DECLARATIONS = {
+    "vehicle": parameter_table(Vehicle),
+    "track": parameter_table(Track),
+    "irregularity": IRREGULARITY_KEYS,
+    "drive": parameter_table(Drive),
+    "adhesion": parameter_table(Adhesion),
+    "analysis": ANALYSIS_KEYS,
+    "shaft": {**parameter_table(Shaft), **parameter_table(SNCurve)},
+    "duty": parameter_table(DutyCycle),
+}
+
+
+def bounds_table():
+    """The bounds table of the scenario reference (``docs/scenario.md``): every key of every
+    section with its unit, typical, plausible and admissible values, from its declaration.
+
+    Examples
+    --------
+    >>> [line for line in bounds_table().splitlines() if "shaft.sn_slope" in line]
+    ['| `shaft.sn_slope` | - | — | — | > 0 |']
+    """
+    return _bounds_table(list(DECLARATIONS.items()))
+
+
+def reference_rows(section):
+    """The rows of the key table of the scenario reference for ``section``, from the declarations
+    of its keys (``[irregularity]``, ``[analysis]`` in ``docs/scenario.md``; ``[shaft]`` and
+    ``[duty]`` in ``docs/fatigue.md``).
+
+    Examples
+    --------
+    >>> print(reference_rows("duty").splitlines()[0])
+    | `[duty]` | `speeds` | $v_i$ | m/s | non-empty list, each > 0 |
+    """
+    return _reference_rows(section, DECLARATIONS[section])
 
 #: Sections that a scenario may leave out; without them the analysis is unchanged.
 OPTIONAL_SECTIONS = ("shaft", "duty")
@@ -158,6 +190,23 @@ class Scenario:
     def replace(self, **changes):
         """A copy with some fields replaced (``dataclasses.replace``)."""
         return dataclasses.replace(self, **changes)
+
+    def mechanical_models(self, speed=None):
+        """The paper's two second-order models of this scenario's wheelset, ``(vertical, drive)``.
+
+        :class:`~railstoch.mechanics.MechanicalModel` of the vertical model (eqs. 7–9) and of
+        the drive (eqs. 16–22) at the running ``speed`` [m/s], which only an adhesion law that
+        depends on it needs (:func:`railstoch.drive.drive_mechanics`). The frequency-domain
+        route (:func:`railstoch.paper_psd`) chains them through the wheelset–rail force ``T``.
+
+        Examples
+        --------
+        >>> vertical, drive = default_scenario().mechanical_models(20.0)
+        >>> vertical.coordinates, drive.inputs
+        (('z', 'z_k'), ('T',))
+        """
+        return (vertical_mechanics(self.vehicle, self.track),
+                drive_mechanics(self.drive, self.adhesion, self.vehicle.wheel_radius, speed=speed))
 
 
 def _section(data, name, where):
@@ -248,7 +297,8 @@ def _irregularity(section, where):
                         "ascending powers of Ω² [rad/m]"
                     )
             if "longest_wavelength" in section:
-                raise SpectrumError("a custom spectrum takes no `longest_wavelength` [m]")
+                raise SpectrumError(f"a custom spectrum takes no `longest_wavelength` "
+                                    f"[{IRREGULARITY_KEYS['longest_wavelength']['unit']}]")
             return RationalSpectrum(tuple(section["numerator"]), tuple(section["denominator"]), name="custom")
         for key in ("numerator", "denominator"):
             if key in section:
