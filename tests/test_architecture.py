@@ -152,3 +152,74 @@ def test_every_import_goes_to_the_same_or_a_lower_layer_of_the_diagram():
               for m, targets in import_graph().items() for t in targets
               if layer_of(t, layers) > layer_of(m, layers)]
     assert upward == [], "imports against the layers of docs/architecture.md: " + "; ".join(upward)
+
+
+# -- imports inside functions ----------------------------------------------------------------------
+
+def _function_imports(body, function=None):
+    """(import node, name of the enclosing function) of every import inside a function body."""
+    for node in body:
+        if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)):
+            yield from _function_imports(node.body, node.name)
+        elif isinstance(node, (ast.Import, ast.ImportFrom)):
+            if function is not None:
+                yield node, function
+        else:
+            for child in ast.iter_child_nodes(node):
+                yield from _function_imports([child], function)
+
+
+@functools.cache
+def in_function_imports():
+    """``{(module, target): function}`` for every railstoch module imported inside a function."""
+    found = {}
+    for module, path in MODULES.items():
+        tree = ast.parse(path.read_text(encoding="utf-8"), filename=str(path))
+        for node, function in _function_imports(tree.body):
+            for target in _targets(module, node):
+                found[(module, target)] = function
+    return found
+
+
+#: The in-function imports of railstoch modules that stay, each because the target imports the
+#: importing module back (a true cycle, as python-control imports lazily only for those):
+IN_FUNCTION_IMPORTS = {
+    # the one check of every public function taking a scenario needs the class; scenario imports
+    # _validate (directly, and through the parameter classes)
+    ("railstoch._validate", "railstoch.scenario"): "scenario_argument",
+    # the bogie commands reuse the table of analyze and the limits of simulate, which hand a
+    # [bogie] scenario over to them
+    ("railstoch.cli.analyze", "railstoch.cli._bogie"): "run",
+    ("railstoch.cli.simulate", "railstoch.cli._bogie"): "run",
+}
+
+
+def _reachable(graph, start):
+    seen, todo = set(), [start]
+    while todo:
+        for nxt in graph.get(todo.pop(), ()):
+            if nxt not in seen:
+                seen.add(nxt)
+                todo.append(nxt)
+    return seen
+
+
+def test_the_function_import_reader_sees_the_imports_it_is_meant_to():
+    tree = ast.parse("import os\ndef f():\n    from . import a\n    if x:\n        import b\n"
+                     "class C:\n    def g(self):\n        from .c import d\n")
+    assert [(type(n).__name__, f) for n, f in _function_imports(tree.body)] == [
+        ("ImportFrom", "f"), ("Import", "f"), ("ImportFrom", "g")]
+
+
+def test_no_railstoch_module_is_imported_inside_a_function_except_to_break_a_cycle():
+    found = in_function_imports()
+    unlisted = [f"{m}.{f}() imports {t}" for (m, t), f in found.items() if (m, t) not in IN_FUNCTION_IMPORTS]
+    assert unlisted == [], ("import at the top of the module (or, for a true cycle, list it in "
+                            "IN_FUNCTION_IMPORTS with the reason): " + "; ".join(unlisted))
+    stale = [pair for pair in IN_FUNCTION_IMPORTS if pair not in found]
+    assert stale == [], f"IN_FUNCTION_IMPORTS lists imports that are gone: {stale}"
+    graph = import_graph()
+    for (module, target), function in IN_FUNCTION_IMPORTS.items():
+        assert found[(module, target)] == function
+        # a true cycle: at import time the target reaches the module that imports it lazily
+        assert module in _reachable(graph, target), f"{module} -> {target} breaks no cycle: import it at the top"

@@ -1,5 +1,6 @@
 """Scenario files: the documented format, strict keys, and one-line errors."""
 
+import re
 import tomllib
 
 import pytest
@@ -87,9 +88,9 @@ def test_missing_section_and_bad_files(tmp_path):
 DOCS = __import__("pathlib").Path(__file__).resolve().parent.parent / "docs"
 
 
-def reference_rows():
-    """(section, key, unit) of every key named in the key table of docs/scenario.md."""
-    text = (DOCS / "scenario.md").read_text(encoding="utf-8")
+def reference_rows(page="scenario.md"):
+    """(section, key, unit) of every key named in the key table of a page of docs/."""
+    text = (DOCS / page).read_text(encoding="utf-8")
     rows, section = [], None
     for line in text.split("| section | key | symbol | unit | notes |", 1)[1].splitlines()[2:]:
         if not line.startswith("|"):
@@ -108,21 +109,39 @@ def test_the_scenario_reference_names_every_key_with_the_unit_of_its_declaration
 
     rows = reference_rows()
     assert len(rows) > 30  # the table was found and read
-    schema = {name: {key.rstrip("?"): unit for key, unit in keys.items()} for name, keys in SCHEMA.items()
-              if name not in OPTIONAL_SECTIONS}  # [shaft] and [duty] are documented in docs/fatigue.md
+    schema = {name: {key.rstrip("?"): unit for key, unit in keys.items()} for name, keys in SCHEMA.items()}
     schema["bogie"] = BOGIE_SCHEMA
     documented = {(section, key) for section, key, _ in rows}
-    assert documented == {(section, key) for section, keys in schema.items() for key in keys}
-    for section, key, unit in rows:
-        if section != "irregularity":  # its coefficient units are explained below the table ("see below")
-            assert unit == schema[section][key], (section, key)
+    # [shaft] and [duty] are documented in docs/fatigue.md
+    assert documented == {(section, key) for section, keys in schema.items() for key in keys
+                          if section not in OPTIONAL_SECTIONS}
+    fatigue_rows = reference_rows("fatigue.md")
+    assert {(section, key) for section, key, _ in fatigue_rows} == {
+        (section, key) for section in OPTIONAL_SECTIONS for key in schema[section]}
+    for section, key, unit in rows + fatigue_rows:
+        assert unit == schema[section][key], (section, key)
+
+
+def test_the_reference_rows_of_the_declared_sections_are_generated_from_the_declarations():
+    from railstoch.scenario import reference_rows as generated
+
+    for page, sections in (("scenario.md", ("irregularity", "analysis")), ("fatigue.md", ("shaft", "duty"))):
+        text = (DOCS / page).read_text(encoding="utf-8")
+        for section in sections:
+            assert generated(section) in text, (
+                f"docs/{page}: replace the [{section}] rows by railstoch.scenario.reference_rows({section!r})")
 
 
 def test_the_bounds_table_of_the_reference_is_generated_from_the_declarations():
-    from railstoch.parameters import bounds_table
+    from railstoch.scenario import SCHEMA, bounds_table
 
-    assert bounds_table() in (DOCS / "scenario.md").read_text(encoding="utf-8"), (
-        "docs/scenario.md: replace the bounds table by railstoch.parameters.bounds_table()")
+    table = bounds_table()
+    assert table in (DOCS / "scenario.md").read_text(encoding="utf-8"), (
+        "docs/scenario.md: replace the bounds table by railstoch.scenario.bounds_table()")
+    # one row per key of every section but the file-only tractive effort (a form of μ0, whose row it shares)
+    keys = [line.split("`")[1] for line in table.splitlines()[2:]]
+    assert keys == [f"{section}.{key.rstrip('?')}" for section, section_keys in SCHEMA.items()
+                    for key in section_keys if key != "tractive_effort?"]
 
 
 def test_the_parameter_sections_of_the_schema_come_from_the_classes():
@@ -137,3 +156,105 @@ def test_the_parameter_sections_of_the_schema_come_from_the_classes():
     # file-only alternatives: μ0 as a tractive effort, T0 from the masses
     assert SCHEMA["adhesion"]["tractive_effort?"] == "N"
     assert {"adhesion_coefficient?", "static_wheel_load?"} <= set(SCHEMA["adhesion"])
+
+
+# -- [shaft], [duty] and [irregularity]: declared once, the schema and the messages follow -------
+
+SHAFT = {"outer_diameter": 0.16, "inner_diameter": 0.06, "sn_slope": 5.0, "sn_reference_stress": 60e6,
+         "sn_reference_cycles": 2e6}
+DUTY = {"speeds": [20.0], "shares": [1.0], "trip_length_km": 100.0, "design_life_km": 1e7}
+
+
+def fatigue_dict():
+    return {**scenario_dict(), "shaft": dict(SHAFT), "duty": dict(DUTY)}
+
+
+def test_the_shaft_duty_and_irregularity_sections_of_the_schema_are_their_declarations():
+    from railstoch.parameters import IRREGULARITY_KEYS, parameter_table
+    from railstoch.scenario import SCHEMA
+
+    declared = {"shaft": {**parameter_table(rs.Shaft), **parameter_table(rs.SNCurve)},
+                "duty": parameter_table(rs.DutyCycle), "irregularity": IRREGULARITY_KEYS}
+    for section, table in declared.items():
+        assert {key.rstrip("?"): unit for key, unit in SCHEMA[section].items()} == {
+            name: meta["unit"] for name, meta in table.items()}, section
+        assert list(SCHEMA[section]) == [k + ("" if k in SCHEMA[section] else "?") for k in table], section
+    # Required in the file (docs/fatigue.md, docs/scenario.md): the keys the readers cannot do
+    # without. Every other key is optional or one of a pair of alternatives ("exactly one of").
+    required = {section: [k for k in keys if not k.endswith("?")] for section, keys in SCHEMA.items()}
+    assert required["shaft"] == ["sn_slope", "sn_reference_stress", "sn_reference_cycles"]
+    assert required["duty"] == ["speeds", "shares", "trip_length_km"]
+    assert required["irregularity"] == ["spectrum"]
+    # ... and the reader says so, with the declared unit
+    for section in ("shaft", "duty", "irregularity"):
+        for key in required[section]:
+            data = fatigue_dict()
+            del data[section][key]
+            with pytest.raises(rs.ScenarioError, match=re.escape(f"missing key [{section}] {key} [{SCHEMA[section][key]}]")):
+                rs.parse_scenario(data)
+    # the band edges' admissible range is the band module's (declared in parameters, checked in bands)
+    from railstoch.bands import BAND_EDGE_LIMITS
+    assert IRREGULARITY_KEYS["band_shortest_wavelength"]["hard"] == BAND_EDGE_LIMITS
+    assert IRREGULARITY_KEYS["band_longest_wavelength"]["hard"] == BAND_EDGE_LIMITS
+
+
+def fatigue_edit(section, key, value):
+    data = fatigue_dict()
+    data[section][key] = value
+    return data
+
+
+# (section, key, bad value, what the message says besides the key and its unit)
+BAD_VALUES = [
+    ("shaft", "outer_diameter", -0.16, "must be > 0"),
+    ("shaft", "inner_diameter", -1.0, "must be >= 0"),
+    ("shaft", "inner_diameter", 0.2, "must be < `outer_diameter` = 0.16"),
+    ("shaft", "stress_concentration", 0.5, "must be >= 1"),
+    ("shaft", "ultimate_strength", "x", "must be a number"),
+    ("shaft", "sn_slope", 0.0, "must be > 0"),
+    ("shaft", "sn_reference_stress", float("nan"), "must be finite"),
+    ("shaft", "sn_reference_cycles", -2e6, "must be > 0"),
+    ("duty", "speeds", [], "must be a non-empty list"),
+    ("duty", "speeds", [-20.0], "must be > 0"),
+    ("duty", "shares", [0.5], "must sum to 1"),
+    ("duty", "shares", ["a"], "must be a number"),
+    ("duty", "trip_length_km", 0.0, "must be > 0"),
+    ("duty", "design_life_km", -1.0, "must be > 0"),
+    ("irregularity", "band_shortest_wavelength", -1.0, "must be > 0"),
+    ("irregularity", "band_longest_wavelength", 1e9, "must lie within 0.001 – 100000"),
+    ("irregularity", "band", 3, "must be a name (D1, D2, D3)"),
+]
+
+
+@pytest.mark.parametrize("section, key, value, says", BAD_VALUES)
+def test_a_bad_shaft_duty_or_irregularity_value_is_one_line_naming_the_key_and_its_declared_unit(
+        section, key, value, says):
+    from railstoch.scenario import SCHEMA
+
+    unit = {k.rstrip("?"): u for k, u in SCHEMA[section].items()}[key]
+    with pytest.raises(rs.ScenarioError) as info:
+        rs.parse_scenario(fatigue_edit(section, key, value))
+    message = str(info.value)
+    assert "\n" not in message
+    assert message.startswith(f"scenario <dict>: [{section}] `{key}` ")
+    named = "a name" if unit == "name" else f"[{unit}]"  # a name has no unit: the message says it wants one
+    assert says in message and named in message, message
+
+
+def test_a_bad_shaft_or_duty_value_ends_the_command_line_with_status_2_and_one_line(capsys, tmp_path):
+    from railstoch.cli import main
+
+    path = tmp_path / "loco.toml"
+    text = DEFAULT_SCENARIO_TOML + "\n[shaft]\n" + "".join(f"{k} = {v!r}\n" for k, v in SHAFT.items())
+    text += "\n[duty]\n" + "".join(f"{k} = {v!r}\n" for k, v in DUTY.items())
+    for old, new, match in (("sn_slope = 5.0", "sn_slope = -5.0", "[shaft] `sn_slope` must be > 0 [-], got -5.0"),
+                            ("shares = [1.0]", "shares = [0.9]", "[duty] `shares` must sum to 1 [-] within 1e-06"),
+                            ('spectrum = "german-high"', 'spectrum = "german-high"\nband_order = 2',
+                             "[irregularity] `band_order` needs `band` or")):
+        assert old in text
+        path.write_text(text.replace(old, new), encoding="utf-8")
+        status = main(["analyze", str(path)])
+        out, err = capsys.readouterr()
+        assert status == 2 and out == ""
+        lines = err.strip().splitlines()
+        assert len(lines) == 1 and match in lines[0] and "Traceback" not in err, err
