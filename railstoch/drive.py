@@ -39,13 +39,14 @@ from ._errors import ParameterError
 from .adhesion import law_name, linearisation, speed_dependent
 from .mechanics import MechanicalModel, stack_matrix, to_statespace
 from .parameters import Adhesion, Drive
+from .quantities import SIGNAL_UNITS
 
 __all__ = ["drive_matrices", "drive_mechanics", "drive_model"]
 
 
-#: Outputs of the drive model and their units, in the order of the output matrices.
-OUTPUTS = (("M", "N m"), ("M_total", "N m"), ("F_k", "N"), ("omega", "rad/s"), ("omega_k", "rad/s"),
-           ("twist", "rad"))
+#: Outputs of the drive model and their units (the signal registry's), in the order of the
+#: output matrices.
+OUTPUTS = tuple((name, SIGNAL_UNITS[name]) for name in ("M", "M_total", "F_k", "omega", "omega_k", "twist"))
 
 #: The further output of the drive with a motor-torque input (:func:`drive_model` with
 #: ``motor_input=True``): the slip-velocity fluctuation :math:`r\dot\Phi_k` a traction

@@ -51,6 +51,7 @@ from ._validate import finite, nonnegative, positive, scenario_argument, shown
 from .covariance import covariance
 from .frequency import output_psd
 from .parameters import _quantity, field_unit
+from .quantities import RESULT_UNITS
 from .system import track_vehicle_system
 
 __all__ = [
@@ -878,14 +879,15 @@ def fatigue_sections(shaft_section, duty_section, where):
 
 
 # -- a scenario with [shaft] and [duty] -----------------------------------------------------------
-#: Units of the per-speed fields of :class:`ScenarioFatigue` (SI; lives in s and m).
+#: Units of the per-speed fields of :class:`ScenarioFatigue` (SI; lives in s and m); those of the
+#: analysis results are the registry's.
 FATIGUE_UNITS = {
-    "speed": "m/s",
+    "speed": RESULT_UNITS["speed"],
     "damage_rate_narrowband": "1/s",
     "damage_rate_dirlik": "1/s",
     "damage_rate_tovo_benasciutti": "1/s",
-    "sigma_M": "N m",
-    "upcrossing_rate": "1/s",
+    "sigma_M": RESULT_UNITS["sigma_M"],
+    "upcrossing_rate": RESULT_UNITS["upcrossing_rate"],
     "duration": "s",
     "expected_max_shaft_torque": "N m",
     "exceeded_shaft_torque": "N m",

@@ -99,6 +99,7 @@ from .adhesion import adhesion_optimum, contact_factor, creep_force, law_name, l
 from .covariance import check_stability, covariance
 from .drive import drive_model
 from .parameters import check_speed
+from .quantities import SIGNAL_UNITS
 from .simulation import default_time_step, simulate
 from .system import connect_blocks, track_vehicle_system
 from .traction import traction_plant
@@ -477,7 +478,7 @@ class NonlinearRun:
         quantity     Lyapunov σ  linear run σ  nonlinear σ
         """
         lines = [f"{'quantity':<12} {'Lyapunov σ':>10} {'linear run σ':>13} {'nonlinear σ':>12}"]
-        for name, unit in (("M", "N m"), ("T", "N")):
+        for name, unit in ((name, SIGNAL_UNITS[name]) for name in ("M", "T")):
             s = self.sigma[name]
             exact = s["lyapunov"] if math.isfinite(s["lyapunov"]) else s["record"]
             lines.append(f"{name + ' [' + unit + ']':<12} {exact:>10.6g} {s['linear']:>13.6g} "

@@ -29,6 +29,7 @@ from ._validate import names_argument, scenario_argument, shown
 from .covariance import check_stability
 from .drive import drive_model
 from .parameters import check_speed
+from .quantities import SIGNAL_UNITS
 from .vertical import vertical_model
 
 __all__ = ["connect_blocks", "explain_instability", "track_vehicle_system"]
@@ -181,10 +182,10 @@ def _blocks(scenario, speed, vertical, drive):
         vertical = vertical_model(scenario.vehicle, scenario.track)
     if drive is None:
         drive = drive_model(scenario.drive, scenario.adhesion, scenario.vehicle.wheel_radius, speed=speed)
-    for block, role, signal, unit in ((vertical, "vertical", "T", "N"), (drive, "drive", "M", "N m")):
+    for block, role, signal in ((vertical, "vertical", "T"), (drive, "drive", "M")):
         if isinstance(block, ct.StateSpace) and signal not in block.output_labels:
             raise SignalError(
-                f"the {role} model {block.name!r} must produce the output {signal!r} [{unit}]; "
+                f"the {role} model {block.name!r} must produce the output {signal!r} [{SIGNAL_UNITS[signal]}]; "
                 f"its outputs are {', '.join(block.output_labels)}"
             )
     return track, vertical, drive, built_in_vertical

@@ -36,12 +36,14 @@ from __future__ import annotations
 
 from .mechanics import MechanicalModel, stack_matrix, to_statespace
 from .parameters import Track, Vehicle
+from .quantities import SIGNAL_UNITS
 
 __all__ = ["vertical_matrices", "vertical_mechanics", "vertical_model"]
 
 
-#: Outputs of the vertical model and their units, in the order of the output matrices.
-OUTPUTS = (("T", "N"), ("z", "m"), ("z_k", "m"), ("z_p", "m"), ("dz", "m/s"), ("dz_k", "m/s"), ("dz_p", "m/s"))
+#: Outputs of the vertical model and their units (the signal registry's), in the order of the
+#: output matrices.
+OUTPUTS = tuple((name, SIGNAL_UNITS[name]) for name in ("T", "z", "z_k", "z_p", "dz", "dz_k", "dz_p"))
 
 
 def vertical_matrices(m, mk, sv, kv, mp, sp, kp, kh=None):

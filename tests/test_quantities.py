@@ -40,3 +40,15 @@ def test_every_unit_table_is_derived_from_the_registry():
     # the fields of SpeedResult that tables show are the registry's, in its order
     fields = [f for f in rs.SpeedResult.__dataclass_fields__ if f in quantities.RESULTS]
     assert fields == list(quantities.RESULTS)
+
+
+def test_the_outputs_of_the_built_in_models_and_the_fatigue_results_carry_the_registry_units(default):
+    from railstoch.fatigue import FATIGUE_UNITS
+
+    vertical, drive = default.mechanical_models(20.0)
+    outputs = {o.name: o.unit for model in (vertical, drive) for o in model.outputs}
+    assert len(outputs) == 13  # 7 vertical and 6 drive outputs (railstoch.vertical / railstoch.drive)
+    assert outputs == {name: quantities.SIGNAL_UNITS[name] for name in outputs}
+    shared = set(FATIGUE_UNITS) & set(quantities.RESULT_UNITS)
+    assert shared == {"speed", "sigma_M", "upcrossing_rate"}  # the per-speed analysis fields a fatigue row repeats
+    assert all(FATIGUE_UNITS[name] == quantities.RESULT_UNITS[name] for name in shared)
