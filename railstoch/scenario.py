@@ -42,7 +42,7 @@ from .spectra import RationalSpectrum, get_spectrum
 from .vertical import vertical_mechanics
 
 __all__ = ["Scenario", "load_scenario", "parse_scenario", "default_scenario", "DEFAULT_SCENARIO_TOML", "SCHEMA",
-           "parameter_keys"]
+           "parameter_keys", "declared_keys", "DECLARATIONS", "bounds_table", "reference_rows"]
 
 #: Largest scenario file read [bytes]. A scenario is a few kB of text; the cap keeps a
 #: mistaken path (a log, an image, ``/dev/zero``) from filling the memory.
