@@ -200,7 +200,9 @@ def check_speed(name, value):
 
 #: Running speeds: no typical range in the domain notes; the plausible one spans shunting
 #: to the fastest scheduled services (97 m/s, 350 km/h). Any value above it may be km/h.
-SPEED_META = {"unit": "m/s", "typical": None, "plausible": PLAUSIBLE_SPEEDS, "hint_beyond": 1.0}
+SPEED_META = {**_declaration("m/s", check_speed, plausible=PLAUSIBLE_SPEEDS, hard=(MIN_SPEED, MAX_SPEED), symbol="v",
+                             description=f"non-empty list, each {MIN_SPEED:g}–{MAX_SPEED:g} (see below)"),
+              "hint_beyond": 1.0}
 
 #: The parameter sections of a scenario, in the order of the scenario file.
 SECTIONS = ("vehicle", "track", "drive", "adhesion")
@@ -262,16 +264,14 @@ def reference_rows(section, table):
     """
     rows = []
     for i, (name, meta) in enumerate(table.items()):
-        head = f"`[{section}]`" if i == 0 else ""
-        symbol = f"${meta['symbol']}$" if meta.get("symbol") else ""
-        rows.append(f"| {head} | `{name}` | {symbol} | {meta['unit']} | {meta['description']} |".replace("|  |", "| |"))
+        cells = (f"`[{section}]`" if i == 0 else "", f"`{name}`", f"${meta['symbol']}$" if meta.get("symbol") else "",
+                 meta["unit"], meta["description"])
+        rows.append("|" + "|".join(f" {cell} " if cell else " " for cell in cells) + "|")
     return "\n".join(rows)
 
 
-#: The ``[analysis]`` section: the running speeds [m/s], admissible ``MIN_SPEED`` … ``MAX_SPEED``.
-ANALYSIS_KEYS = {"speeds": {**SPEED_META, "check": check_speed, "hard": (MIN_SPEED, MAX_SPEED), "hints": None,
-                            "source": "", "admissible": None, "symbol": "v", "required": True,
-                            "description": f"non-empty list, each {MIN_SPEED:g}–{MAX_SPEED:g} (see below)"}}
+#: The ``[analysis]`` section: the running speeds, a list of :data:`SPEED_META`.
+ANALYSIS_KEYS = {"speeds": {**SPEED_META, "required": True}}
 
 
 def _irregularity_key(unit, *, required=False, **declaration):
