@@ -40,6 +40,7 @@ Poisson assumption):
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 
 import control as ct
@@ -147,7 +148,7 @@ class Shaft:
         description="*optional*: Goodman correction, in the stress of the S–N curve (shear for a shaft)")
 
     def __post_init__(self):
-        unit = lambda name: field_unit(Shaft, name)  # noqa: E731 (the declared units)
+        unit = functools.partial(field_unit, Shaft)  # the declared units
         if (self.outer_diameter is None) == (self.stress_per_torque is None):
             raise ParameterError(f"give exactly one of `outer_diameter` [{unit('outer_diameter')}] and "
                                  f"`stress_per_torque` [{unit('stress_per_torque')}]")
@@ -272,7 +273,7 @@ class DutyCycle:
     design_life_hours: float | None = _quantity("h", positive, default=None, description="> 0, hours of running")
 
     def __post_init__(self):
-        unit = lambda name: field_unit(DutyCycle, name)  # noqa: E731 (the declared units)
+        unit = functools.partial(field_unit, DutyCycle)  # the declared units
         speeds = tuple(positive("speeds", v, unit("speeds")) for v in self.speeds)
         shares = tuple(nonnegative("shares", s, unit("shares")) for s in self.shares)
         if not speeds:
@@ -857,7 +858,7 @@ def fatigue_sections(shaft_section, duty_section, where):
     if shaft_section is not None:
         values = {key: shaft_section[key] for key in _SHAFT_KEYS if key in shaft_section}
         if "inner_diameter" in values and "outer_diameter" not in values:
-            unit = lambda name: field_unit(Shaft, name)  # noqa: E731 (the declared units)
+            unit = functools.partial(field_unit, Shaft)  # the declared units
             raise ScenarioError(f"{where}: [shaft] `inner_diameter` [{unit('inner_diameter')}] needs `outer_diameter` "
                                 f"[{unit('outer_diameter')}]; with `stress_per_torque` [{unit('stress_per_torque')}] "
                                 "give neither")
