@@ -620,11 +620,9 @@ class Adhesion:
             self._polach_complete()
 
     def _polach_complete(self):
-        units = {"static_friction": "-", "friction_ratio": "-", "friction_decay": "s/m", "adhesion_reduction": "-",
-                 "slip_reduction": "-"}
-        for key, unit in units.items():
+        for key in ("static_friction", "friction_ratio", "friction_decay", "adhesion_reduction", "slip_reduction"):
             if getattr(self, key) is None:
-                raise ParameterError(f"law 'polach' needs `{key}` [{unit}] (or a `preset`: "
+                raise ParameterError(f"law 'polach' needs `{key}` [{field_unit(self, key)}] (or a `preset`: "
                                      f"{', '.join(repr(p) for p in ADHESION_PRESETS)})")
         contact = [self.contact_shear_stiffness, self.contact_semi_axis_a, self.contact_semi_axis_b]
         if any(x is not None for x in contact) and not all(x is not None for x in contact):

@@ -38,6 +38,7 @@ from .parameters import (
 )
 from .parameters import bounds_table as _bounds_table
 from .parameters import reference_rows as _reference_rows
+from .quantities import RESULT_UNITS
 from .spectra import RationalSpectrum, get_spectrum
 from .vertical import vertical_mechanics
 
@@ -113,6 +114,18 @@ DECLARATIONS = {
     "shaft": {**parameter_table(Shaft), **parameter_table(SNCurve)},
     "duty": parameter_table(DutyCycle),
 }
+
+
+def key_text(section, key):
+    """A scenario key with its declared unit, as error messages name it.
+
+    Examples
+    --------
+    >>> key_text("adhesion", "tractive_effort")
+    '`tractive_effort` [N]'
+    """
+    unit = {name.rstrip("?"): unit for name, unit in SCHEMA[section].items()}[key]
+    return f"`{key}` [{unit}]"
 
 
 def bounds_table():
@@ -248,8 +261,8 @@ def _extreme(where, section_name, exc):
 
 #: Keys whose ratio decides whether a model's mass matrix is invertible, by model.
 MASS_KEYS = {
-    "vertical": "[vehicle] `sprung_mass`, `wheelset_mass` [kg] and [track] `mass` [kg]",
-    "drive": "[drive] `motor_inertia` and `wheelset_inertia` [kg m²]",
+    "vertical": f"[vehicle] `sprung_mass`, {key_text('vehicle', 'wheelset_mass')} and [track] {key_text('track', 'mass')}",
+    "drive": f"[drive] `motor_inertia` and {key_text('drive', 'wheelset_inertia')}",
 }
 
 
@@ -277,7 +290,8 @@ def _check_models(vehicle, track, drive, adhesion, where, speeds=(None,)):
 
 def _speeds(values, where):
     if not isinstance(values, list) or not values:
-        raise ScenarioError(f"{where}: [analysis] `speeds` must be a non-empty list [m/s], got {shown(values)}")
+        raise ScenarioError(f"{where}: [analysis] `speeds` must be a non-empty list [{SCHEMA['analysis']['speeds']}], "
+                            f"got {shown(values)}")
     try:
         return tuple(check_speed("speeds", v) for v in values)
     except ParameterError as exc:
@@ -357,8 +371,8 @@ def parse_scenario(data, *, source="<dict>", base_dir=None):
     given = [key for key in ("adhesion_coefficient", "tractive_effort") if key in adhesion]
     if len(given) != 1:
         raise ScenarioError(
-            f"{where}: [adhesion] give exactly one of `adhesion_coefficient` [-] and "
-            f"`tractive_effort` [N], got {len(given)}"
+            f"{where}: [adhesion] give exactly one of {key_text('adhesion', 'adhesion_coefficient')} and "
+            f"{key_text('adhesion', 'tractive_effort')}, got {len(given)}"
         )
     t0 = adhesion.pop("static_wheel_load", vehicle.static_wheel_load if bogie is None
                       else bogie_static_wheel_load(vehicle, bogie))
@@ -372,23 +386,24 @@ def parse_scenario(data, *, source="<dict>", base_dir=None):
     law = adhesion.get("law", "constant")
     if "creep_slope" in adhesion and law in ("kalker", "polach"):
         # the other laws take their slope from their own parameters: a β left in the file would be ignored
-        raise ScenarioError(f"{where}: [adhesion] `creep_slope` [s/m] is a parameter of law 'constant', "
+        raise ScenarioError(f"{where}: [adhesion] {key_text('adhesion', 'creep_slope')} is a parameter of law 'constant', "
                             f"got law {law!r} (remove it; the slope follows from the law's own parameters)")
     if "creep_slope" not in adhesion:
         if law == "constant":
-            raise ScenarioError(f"{where}: missing key [adhesion] creep_slope [s/m]")
+            raise ScenarioError(f"{where}: missing key [adhesion] creep_slope [{SCHEMA['adhesion']['creep_slope?']}]")
         adhesion["creep_slope"] = 0.0  # not a parameter of the other laws
     adhesion = _build(Adhesion, "adhesion", where, adhesion_coefficient=mu0, static_wheel_load=t0, **adhesion)
     if bogie is not None and speed_dependent(adhesion):
-        raise ScenarioError(f"{where}: [adhesion] `law` other than 'constant' and `relaxation_length` [m] are for "
+        raise ScenarioError(f"{where}: [adhesion] `law` other than 'constant' and {key_text('adhesion', 'relaxation_length')} are for "
                             "one wheelset: the bogie model has the paper's constant creep slope (remove [bogie])")
     speeds = _speeds(sections["analysis"]["speeds"], where)
     m0 = mean_shaft_torque(adhesion, vehicle.wheel_radius)
     if not (math.isfinite(m0) and m0 > 0):
         raise ScenarioError(
-            f"{where}: the mean shaft torque M0 = r μ0 T0 = {m0:g} [N m] must be finite and > 0: "
-            "[vehicle] `wheel_radius` [m] × [adhesion] `adhesion_coefficient` [-] (or `tractive_effort` [N] / T0) "
-            "× `static_wheel_load` [N] over- or underflows; check their units"
+            f"{where}: the mean shaft torque M0 = r μ0 T0 = {m0:g} [{RESULT_UNITS['mean_shaft_torque']}] must be finite "
+            f"and > 0: [vehicle] {key_text('vehicle', 'wheel_radius')} × [adhesion] "
+            f"{key_text('adhesion', 'adhesion_coefficient')} (or {key_text('adhesion', 'tractive_effort')} / T0) "
+            f"× {key_text('adhesion', 'static_wheel_load')} over- or underflows; check their units"
         )
     _check_models(vehicle, track, drive, adhesion, where, speeds)
     fatigue = fatigue_sections(sections.get("shaft"), sections.get("duty"), where)
