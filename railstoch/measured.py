@@ -64,6 +64,7 @@ from .bands import BAND_EDGE_LIMITS, band_limited, band_line, command_band_table
 from .covariance import covariance
 from .drive import drive_model
 from .frequency import output_psd
+from .parameters import IRREGULARITY_KEYS
 from .simulation import profile_response
 from .spectra import RationalSpectrum
 from .system import track_vehicle_system
@@ -955,13 +956,14 @@ def scenario_irregularity(section, where, base_dir, named):
 def _band_length(band, key, prefix):
     if key not in band:
         return None
+    unit = IRREGULARITY_KEYS[key]["unit"]  # the declared unit
     try:
-        value = positive(key, band[key], "m")
+        value = positive(key, band[key], unit)
     except ParameterError as exc:
         raise ScenarioError(f"{prefix} {exc}") from None
     low, high = BAND_EDGE_LIMITS
     if not low <= value <= high:
-        raise ScenarioError(f"{prefix} `{key}` must lie within {low:g} – {high:g} [m], got {value:g}; check its unit")
+        raise ScenarioError(f"{prefix} `{key}` must lie within {low:g} – {high:g} [{unit}], got {value:g}; check its unit")
     return value
 
 
@@ -987,8 +989,8 @@ def _measured_spectrum(section, prefix, base_dir):
     if not isinstance(resample, bool):
         raise ScenarioError(f"{prefix} `resample` must be true or false, got {shown(resample)}")
     try:
-        lengths = {key: positive(key, section[key], "m") for key in ("shortest_wavelength", "longest_wavelength")
-                   if key in section}
+        lengths = {key: positive(key, section[key], IRREGULARITY_KEYS[key]["unit"])
+                   for key in ("shortest_wavelength", "longest_wavelength") if key in section}
         record = read_profile(path, resample=resample, longest_wavelength=lengths.get("longest_wavelength"))
         return fit_spectrum(record, **lengths, name=f"measured {path.name}")
     except (ProfileError, ParameterError) as exc:
