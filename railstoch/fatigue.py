@@ -218,7 +218,7 @@ class SNCurve:
                                 description=r"> 0; $N S_a^k = C$ with $S_a$ the stress **amplitude**")
     sn_reference_stress: float = _quantity("Pa", positive, symbol=r"S_\mathrm{ref}",
                                            description="> 0, amplitude at `sn_reference_cycles`")
-    # Required in a scenario file, though it has a default here (scenario.SCHEMA says so).
+    # Required in a scenario file all the same (scenario.SCHEMA): the file states the whole curve.
     sn_reference_cycles: float = _quantity("-", positive, symbol=r"N_\mathrm{ref}", description="> 0",
                                            default=2.0e6)
 

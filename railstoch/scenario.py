@@ -96,8 +96,8 @@ SCHEMA = {
     "adhesion": parameter_keys(Adhesion, optional=("adhesion_coefficient", "static_wheel_load", "creep_slope"),
                                extra={"adhesion_coefficient": {"tractive_effort?": "N"}}),
     "analysis": declared_keys(ANALYSIS_KEYS),
-    # N_ref has a default in SNCurve (the usual 2·10⁶ of the S–N standards) but a scenario
-    # file states it: the curve is the designer's, not railstoch's.
+    # N_ref has a default in SNCurve (2·10⁶), but a scenario file states the whole S–N curve
+    # (docs/fatigue.md): there it is required.
     "shaft": {**parameter_keys(Shaft), **parameter_keys(SNCurve, required=("sn_reference_cycles",))},
     "duty": parameter_keys(DutyCycle),
 }
