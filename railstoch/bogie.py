@@ -61,12 +61,12 @@ import numpy as np
 from ._errors import ParameterError, ScenarioError, SignalError
 from ._validate import clip, nonnegative, positive, scenario_argument, shown
 from .drive import drive_model
-from .mechanics import MechanicalModel, OutputEquation, to_statespace
+from .mechanics import MechanicalModel, to_statespace
 from .parameters import GRAVITY, Track, Vehicle
 from .system import connect_blocks
 
-__all__ = ["Bogie", "bogie_delays", "bogie_mechanics", "bogie_static_wheel_load", "bogie_system",
-           "bogie_vertical_model"]
+__all__ = ["Bogie", "bogie_delays", "bogie_mechanics", "bogie_model_matrices", "bogie_static_wheel_load",
+           "bogie_system", "bogie_vertical_model"]
 
 #: Keys of the optional ``[bogie]`` scenario section and their units (all required there).
 BOGIE_SCHEMA = {
@@ -77,6 +77,10 @@ BOGIE_SCHEMA = {
     "secondary_stiffness": "N/m",
     "secondary_damping": "N s/m",
 }
+
+#: The fields of a bogie a study can vary, with their units (``wheelsets`` is the structure
+#: of the model, its outputs: one scenario per number of wheelsets).
+BOGIE_FIELDS = {f"bogie.{key}": unit for key, unit in BOGIE_SCHEMA.items() if key != "wheelsets"}
 
 
 @dataclasses.dataclass(frozen=True)
@@ -213,12 +217,13 @@ def bogie_mechanics(vehicle: Vehicle, track: Track, bogie: Bogie, *, name="bogie
 
 
 def bogie_matrices(vehicle: Vehicle, track: Track, bogie: Bogie):
-    r"""The matrices of the vertical bogie model, the single source of its equations.
+    r"""The matrices of the vertical bogie model of one case, from the parameter classes.
 
-    The dict of a model function (as :func:`railstoch.vertical.vertical_matrices`) for one
-    case: ``coordinates``, ``velocities``, ``inputs``, ``outputs``, ``units`` and the
-    arrays ``mass``, ``damping``, ``stiffness``, ``input_matrix``, ``cq``, ``cv``, ``ca``,
-    ``feedthrough``; see :func:`bogie_mechanics` for the names.
+    The dict of a model function (as :func:`railstoch.vertical.vertical_matrices`):
+    ``coordinates``, ``velocities``, ``inputs``, ``outputs``, ``units`` and the arrays
+    ``mass``, ``damping``, ``stiffness``, ``input_matrix``, ``cq``, ``cv``, ``ca``,
+    ``feedthrough``; see :func:`bogie_mechanics` for the names. The equations are
+    :func:`bogie_model_matrices`' (which also takes arrays of parameters).
 
     Examples
     --------
@@ -228,37 +233,95 @@ def bogie_matrices(vehicle: Vehicle, track: Track, bogie: Bogie):
     >>> d["mass"].shape, d["outputs"][:3]
     ((5, 5), ('T_1', 'T_2', 'z_b'))
     """
-    n = bogie.wheelsets
-    hertz = track.contact_stiffness is not None
-    m, mk, sv, kv = vehicle.sprung_mass, vehicle.wheelset_mass, vehicle.suspension_stiffness, \
-        vehicle.suspension_damping
-    mp, sp, kp, kh = track.mass, track.stiffness, track.damping, track.contact_stiffness
-    ss, ks, mf, jf = bogie.secondary_stiffness, bogie.secondary_damping, bogie.frame_mass, \
-        bogie.frame_pitch_inertia
-    arms = np.array(bogie.lever_arms())
+    return bogie_model_matrices(
+        bogie.wheelsets, vehicle.sprung_mass, vehicle.wheelset_mass, vehicle.suspension_stiffness,
+        vehicle.suspension_damping, track.mass, track.stiffness, track.damping, bogie.wheelset_spacing,
+        bogie.frame_mass, bogie.frame_pitch_inertia, bogie.secondary_stiffness, bogie.secondary_damping,
+        kh=track.contact_stiffness)
+
+
+def bogie_model_matrices(wheelsets, m, mk, sv, kv, mp, sp, kp, a, mf, jf, ss, ks, *, kh=None):
+    r"""Matrices of the vertical bogie model, the single source of its equations.
+
+    Parameters
+    ----------
+    wheelsets : int
+        :math:`N`, 1 to 4 [-] (the structure of the model: one number for every case).
+    m, mk : float or ndarray
+        Body share and wheelset mass [kg].
+    sv, kv : float or ndarray
+        Primary suspension stiffness [N/m] and damping [N s/m], per wheelset.
+    mp, sp, kp : float or ndarray
+        Co-moving track mass [kg], stiffness [N/m] and damping [N s/m].
+    a : float or ndarray
+        Wheelset spacing [m] (the lever arms :math:`l_i = ((N - 1)/2 - (i - 1))a`).
+    mf, jf : float or ndarray
+        Frame mass [kg] and pitch inertia [kg m²].
+    ss, ks : float or ndarray
+        Secondary suspension stiffness [N/m] and damping [N s/m].
+    kh : float or ndarray, optional
+        Hertz contact stiffness [N/m]; ``None``: rigid contact.
+
+    Each parameter is a scalar or an array of one common shape (K,): the matrices then have
+    the case index first, as for every model function (:mod:`railstoch.mechanics`), and
+    :func:`~railstoch.mechanics.state_matrices` builds the state-space form of all cases.
+
+    Returns
+    -------
+    dict
+        ``coordinates``, ``velocities``, ``inputs``, ``outputs``, ``units`` and the arrays
+        ``mass``, ``damping``, ``stiffness``, ``input_matrix``, ``cq``, ``cv``, ``ca``,
+        ``feedthrough``.
+
+    Examples
+    --------
+    Two wheelset spacings at once:
+
+    >>> import numpy as np
+    >>> d = bogie_model_matrices(2, 1.5e4, 2.5e3, 2e6, 4e4, 300.0, 1e8, 1e5, np.array([2.0, 3.0]),
+    ...                          3000.0, 2500.0, 1.2e6, 3.0e4)
+    >>> d["stiffness"].shape, d["stiffness"][:, 2, 2].tolist()
+    ((2, 5, 5), [4000000.0, 9000000.0])
+    """
+    n = int(wheelsets)
+    hertz = kh is not None
+    params = [m, mk, sv, kv, mp, sp, kp, a, mf, jf, ss, ks] + ([kh] if hertz else [])
+    batch = np.broadcast_shapes(*(np.shape(x) for x in params))
+    # Real entries give float64; complex ones (a complex-step derivative) keep their imaginary part.
+    dtype = np.result_type(float, *(np.asarray(x) for x in params))
+
+    def column(x):
+        """A parameter as an array of the batch shape, with two trailing axes for the matrices."""
+        return np.broadcast_to(np.asarray(x, dtype=dtype), batch)[..., None, None]
+
+    a_ = np.asarray(a, dtype=dtype)
+    arms = [((n - 1) / 2 - i) * a_ for i in range(n)]
     pitch = n >= 2
     coords = ["z_b", "z_f"] + (["phi"] if pitch else []) + _names("z_k", n) + (_names("z_p", n) if hertz else [])
     index = {c: k for k, c in enumerate(coords)}
     size = len(coords)
-    mass = np.zeros((size, size))
-    damping = np.zeros((size, size))
-    stiffness = np.zeros((size, size))
+    mass = np.zeros((*batch, size, size), dtype=dtype)
+    damping = np.zeros_like(mass)
+    stiffness = np.zeros_like(mass)
     per_input = 1 if hertz else 3
     inputs = [f"{s}_{i + 1}" for i in range(n) for s in (("u",) if hertz else ("u", "du", "ddu"))]
-    forcing = np.zeros((size, len(inputs)))
+    forcing = np.zeros((*batch, size, len(inputs)), dtype=dtype)
 
     def spring(k_matrix, coefficient, rows):
         """Add coefficient·(g·q)·g to a matrix: the generalised force of a spring or damper
-        whose elongation is g·q, with g the dict {coordinate: weight}."""
-        g = np.zeros(size)
+        whose elongation is g·q, with g the dict {coordinate: weight} (weights may be arrays)."""
+        g = np.zeros((*batch, size), dtype=dtype)
         for coord, weight in rows.items():
-            g[index[coord]] += weight
-        k_matrix += coefficient * np.outer(g, g)
+            g[..., index[coord]] += weight
+        k_matrix += column(coefficient) * (g[..., :, None] * g[..., None, :])
 
-    mass[index["z_b"], index["z_b"]] = m
-    mass[index["z_f"], index["z_f"]] = mf
+    def put(matrix, row, col, value):
+        matrix[..., row, col] = value
+
+    put(mass, index["z_b"], index["z_b"], m)
+    put(mass, index["z_f"], index["z_f"], mf)
     if pitch:
-        mass[index["phi"], index["phi"]] = jf
+        put(mass, index["phi"], index["phi"], jf)
     spring(stiffness, ss, {"z_f": 1.0, "z_b": -1.0})
     spring(damping, ks, {"z_f": 1.0, "z_b": -1.0})
     for i in range(n):
@@ -271,59 +334,65 @@ def bogie_matrices(vehicle: Vehicle, track: Track, bogie: Bogie):
         k = index[zk]
         if hertz:
             zp = index[f"z_p_{i + 1}"]
-            mass[k, k] = mk
-            mass[zp, zp] = mp
+            put(mass, k, k, mk)
+            put(mass, zp, zp, mp)
             spring(stiffness, kh, {zk: 1.0, f"z_p_{i + 1}": -1.0})
-            stiffness[zp, zp] += sp
-            damping[zp, zp] += kp
-            forcing[k, i] = kh        # k_H u_i lifts the wheelset …
-            forcing[zp, i] = -kh      # … and pushes the track mass down
+            stiffness[..., zp, zp] += sp
+            damping[..., zp, zp] += kp
+            put(forcing, k, i, kh)                            # k_H u_i lifts the wheelset …
+            put(forcing, zp, i, -np.asarray(kh, dtype=dtype))  # … and pushes the track mass down
         else:
-            mass[k, k] = mk + mp
-            stiffness[k, k] += sp
-            damping[k, k] += kp
-            forcing[k, per_input * i:per_input * (i + 1)] = (sp, kp, mp)
+            put(mass, k, k, np.asarray(mk, dtype=dtype) + mp)
+            stiffness[..., k, k] += sp
+            damping[..., k, k] += kp
+            for j, value in enumerate((sp, kp, mp)):
+                put(forcing, k, per_input * i + j, value)
 
-    outputs = []
+    outputs, units = [], []
+    rows = []  # (cq, cv, ca, d) of each output, arrays of the batch shape
+    n_in = len(inputs)
+
+    def row():
+        return (np.zeros((*batch, size), dtype=dtype), np.zeros((*batch, size), dtype=dtype),
+                np.zeros((*batch, size), dtype=dtype), np.zeros((*batch, n_in), dtype=dtype))
+
+    sv_, kv_ = np.asarray(sv, dtype=dtype), np.asarray(kv, dtype=dtype)
     for i in range(n):
         k = index[f"z_k_{i + 1}"]
+        disp, vel, acc, feed = row()
         if hertz:
             zp = index[f"z_p_{i + 1}"]
-            disp = np.zeros(size)
-            disp[zp], disp[k] = kh, -kh
-            feed = np.zeros(len(inputs))
-            feed[i] = kh
-            outputs.append(OutputEquation(f"T_{i + 1}", "N", displacement=tuple(disp), feedthrough=tuple(feed)))
+            kh_ = np.asarray(kh, dtype=dtype)
+            disp[..., zp], disp[..., k] = kh_, -kh_
+            feed[..., i] = kh_
         else:
             # T̃_i = m_k z̈_k,i + F_i, F_i = s_v(z_k,i − z_f − l_i φ) + k_v(…)˙
-            disp = np.zeros(size)
-            vel = np.zeros(size)
-            acc = np.zeros(size)
-            disp[k], disp[index["z_f"]] = sv, -sv
-            vel[k], vel[index["z_f"]] = kv, -kv
+            disp[..., k], disp[..., index["z_f"]] = sv_, -sv_
+            vel[..., k], vel[..., index["z_f"]] = kv_, -kv_
             if pitch:
-                disp[index["phi"]], vel[index["phi"]] = -sv * arms[i], -kv * arms[i]
-            acc[k] = mk
-            outputs.append(OutputEquation(f"T_{i + 1}", "N", displacement=tuple(disp), velocity=tuple(vel),
-                                          acceleration=tuple(acc)))
+                disp[..., index["phi"]], vel[..., index["phi"]] = -sv_ * arms[i], -kv_ * arms[i]
+            acc[..., k] = mk
+        outputs.append(f"T_{i + 1}")
+        units.append("N")
+        rows.append((disp, vel, acc, feed))
 
-    def unit_row(coord):
-        row = np.zeros(size)
-        row[index[coord]] = 1.0
-        return tuple(row)
+    def unit_row(coord, slot):
+        parts = row()
+        parts[slot][..., index[coord]] = 1.0
+        return parts
 
-    outputs += [OutputEquation("z_b", "m", displacement=unit_row("z_b")),
-                OutputEquation("z_f", "m", displacement=unit_row("z_f")),
-                OutputEquation("dz_f", "m/s", velocity=unit_row("z_f"))]
+    frame = [("z_b", "m", "z_b", 0), ("z_f", "m", "z_f", 0), ("dz_f", "m/s", "z_f", 1)]
     if pitch:
-        outputs += [OutputEquation("phi", "rad", displacement=unit_row("phi")),
-                    OutputEquation("dphi", "rad/s", velocity=unit_row("phi"))]
-    outputs += [OutputEquation(f"z_k_{i + 1}", "m", displacement=unit_row(f"z_k_{i + 1}")) for i in range(n)]
-    view = MechanicalModel(
-        name="bogie", coordinates=tuple(coords), velocities=tuple(f"d{c}" for c in coords), inputs=tuple(inputs),
-        mass=mass, damping=damping, stiffness=stiffness, input_matrix=forcing, outputs=tuple(outputs),
-    )
-    return view.matrices()
+        frame += [("phi", "rad", "phi", 0), ("dphi", "rad/s", "phi", 1)]
+    frame += [(f"z_k_{i + 1}", "m", f"z_k_{i + 1}", 0) for i in range(n)]
+    for name, unit, coord, slot in frame:
+        outputs.append(name)
+        units.append(unit)
+        rows.append(unit_row(coord, slot))
+    cq, cv, ca, feedthrough = (np.stack([r[j] for r in rows], axis=-2) for j in range(4))
+    return dict(coordinates=tuple(coords), velocities=tuple(f"d{c}" for c in coords), inputs=tuple(inputs),
+                outputs=tuple(outputs), units=tuple(units), mass=mass, damping=damping, stiffness=stiffness,
+                input_matrix=forcing, cq=cq, cv=cv, ca=ca, feedthrough=feedthrough)
 
 
 def bogie_vertical_model(vehicle: Vehicle, track: Track, bogie: Bogie, *, name="bogie"):
