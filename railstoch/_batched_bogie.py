@@ -36,12 +36,13 @@ import dataclasses
 import numpy as np
 import scipy.linalg
 
-from ._errors import AccuracyError, SignalError
+from ._errors import AccuracyError, SignalError, StabilityError
 from ._validate import scenario_argument
 from .covariance import STABILITY_RTOL, covariance, output_index
-from .drive import drive_model
 from .parameters import check_speed
-from .bogie import Bogie, bogie_delays, bogie_system, bogie_vertical_model
+from .bogie import Bogie, bogie_delays, bogie_model_matrices, bogie_system
+from .drive import drive_matrices
+from .mechanics import state_matrices
 
 __all__ = ["BogieCovariances", "bogie_covariances"]
 
@@ -124,44 +125,94 @@ class BogieCovariances:
             return self.matrix[:, i, j] / np.sqrt(self.matrix[:, i, i] * self.matrix[:, j, j])
 
 
-def default_outputs(bogie, drive):
+def default_outputs(bogie, drive_outputs):
     """``T_i``, ``M_i``, ``F_k_i`` (if the drive has it) per wheelset, ``z_f`` and ``phi`` (N ≥ 2)."""
     n = bogie.wheelsets
     outputs = [f"{s}_{i + 1}" for s in ("T", "M") for i in range(n)]
-    outputs += [f"F_k_{i + 1}" for i in range(n) if "F_k" in drive.output_labels]
+    outputs += [f"F_k_{i + 1}" for i in range(n) if "F_k" in drive_outputs]
     return outputs + (["z_f", "phi"] if n >= 2 else ["z_f"])
 
 
-class BogieMatrices:
-    """The bogie's A, B, C, D with a leading speed axis, built from the speed-independent blocks."""
+#: The scenario fields of the built-in drive's model function (:func:`railstoch.drive.drive_matrices`), in order.
+DRIVE_KEYS = ("drive.motor_inertia", "drive.wheelset_inertia", "drive.shaft_stiffness", "drive.shaft_damping",
+              "drive.motor_torque_slope", "adhesion.adhesion_coefficient", "adhesion.static_wheel_load",
+              "adhesion.creep_slope", "vehicle.wheel_radius")
+#: The fields of the bogie's vertical model function (:func:`railstoch.bogie.bogie_model_matrices`), in order.
+VERTICAL_KEYS = ("vehicle.sprung_mass", "vehicle.wheelset_mass", "vehicle.suspension_stiffness",
+                 "vehicle.suspension_damping", "track.mass", "track.stiffness", "track.damping",
+                 "bogie.wheelset_spacing", "bogie.frame_mass", "bogie.frame_pitch_inertia",
+                 "bogie.secondary_stiffness", "bogie.secondary_damping")
 
-    def __init__(self, scenario, bogie, drive=None):
+
+def parameter_values(scenario, bogie, sets=None):
+    """``{field: array (K,)}`` of every numeric field the bogie's models read: the scenario's
+    and ``bogie``'s values, replaced by the arrays of ``sets`` (K parameter sets) where given."""
+    values = {}
+    for section in ("vehicle", "track", "drive", "adhesion"):
+        obj = getattr(scenario, section)
+        for f in dataclasses.fields(obj):
+            values[f"{section}.{f.name}"] = getattr(obj, f.name)
+    for f in dataclasses.fields(bogie):
+        values[f"bogie.{f.name}"] = getattr(bogie, f.name)
+    sets = {} if sets is None else sets
+    count = len(next(iter(sets.values()))) if sets else 1
+    out = {}
+    for name, value in values.items():
+        if name in sets:
+            out[name] = np.asarray(sets[name], float)
+        elif isinstance(value, (int, float, np.floating, np.integer)) and not isinstance(value, bool):
+            out[name] = np.full(count, float(value))
+    return out, count
+
+
+class BogieMatrices:
+    """The bogie's A, B, C, D with a leading case axis, built from the speed-independent blocks.
+
+    ``sets`` (``{field: array (K,)}``, fields as in :func:`railstoch.study_fields` of a bogie
+    scenario) gives K parameter sets; each case is one of them at one speed. Without it, the
+    one parameter set of ``scenario`` and ``bogie``. The vertical model and the drive of every
+    set come from their model functions (:func:`railstoch.bogie.bogie_model_matrices`,
+    :func:`railstoch.drive.drive_matrices`) through :func:`railstoch.mechanics.state_matrices`.
+    """
+
+    def __init__(self, scenario, bogie, drive=None, sets=None):
         self.bogie = bogie
         n = bogie.wheelsets
-        self.drive = drive if drive is not None else drive_model(scenario.drive, scenario.adhesion,
-                                                                  scenario.vehicle.wheel_radius)
-        if "M" not in self.drive.output_labels or self.drive.input_labels != ["T"]:
-            raise SignalError(f"the drive model {self.drive.name!r} must have the single input 'T' [N] and the "
-                              f"output 'M' [N m]")
-        vert = bogie_vertical_model(scenario.vehicle, scenario.track, bogie)
+        values, count = parameter_values(scenario, bogie, sets)
+        self.sets = count
+        hertz = scenario.track.contact_stiffness is not None
+        vdata = bogie_model_matrices(n, *(values[key] for key in VERTICAL_KEYS),
+                                     kh=values["track.contact_stiffness"] if hertz else None)
+        av, bv, cv, dv, _ = state_matrices(vdata)
+        self.vert_inputs, self.vert_outputs = list(vdata["inputs"]), list(vdata["outputs"])
+        if drive is None:
+            ddata = drive_matrices(*(values[key] for key in DRIVE_KEYS))
+            ad, bd, cd, dd, _ = state_matrices(ddata)
+            self.drive_outputs = list(ddata["outputs"])
+        else:
+            if "M" not in drive.output_labels or drive.input_labels != ["T"]:
+                raise SignalError(f"the drive model {drive.name!r} must have the single input 'T' [N] and the "
+                                  f"output 'M' [N m]")
+            ad, bd, cd, dd = (np.broadcast_to(np.asarray(m, float), (count, *np.shape(m)))
+                              for m in (drive.A, drive.B, drive.C, drive.D))
+            self.drive_outputs = list(drive.output_labels)
+        self.drive = drive
         filt = scenario.irregularity.shaping_filter(1.0)
-        per = [label[:-2] for label in vert.input_labels[:len(vert.input_labels) // n]]  # u, du, ddu
+        per = [label[:-2] for label in self.vert_inputs[:len(self.vert_inputs) // n]]  # u, du, ddu
         rows = [filt.output_labels.index(label) for label in per]
         self.a1, self.b1 = np.asarray(filt.A, float), np.asarray(filt.B, float)
         self.c1, self.d1 = np.asarray(filt.C, float)[rows], np.asarray(filt.D, float)[rows]
         self.powers = np.array([("u", "du", "ddu").index(label) for label in per], float)
         self.filter_labels = list(filt.output_labels)
         self.filter_c, self.filter_d = np.asarray(filt.C, float), np.asarray(filt.D, float)
-        self.vert = vert
-        av, bv, cv, dv = (np.asarray(m, float) for m in (vert.A, vert.B, vert.C, vert.D))
-        ad, bd, cd, dd = (np.asarray(m, float) for m in (self.drive.A, self.drive.B, self.drive.C, self.drive.D))
+        # per parameter set: (K, nv, nv) …
         self.av, self.bv, self.cv, self.dv = av, bv, cv, dv
         self.ad, self.bd, self.cd, self.dd = ad, bd, cd, dd
-        nf, nv, nd = self.a1.shape[0], av.shape[0], ad.shape[0]
+        nf, nv, nd = self.a1.shape[0], av.shape[-1], ad.shape[-1]
         self.sizes = nf, nv, nd
         self.n = n * nf + nv + n * nd
         self.p = len(per)
-        self.t_rows = [vert.output_labels.index(f"T_{i + 1}") for i in range(n)]
+        self.t_rows = [self.vert_outputs.index(f"T_{i + 1}") for i in range(n)]
 
     def _slices(self):
         n = self.bogie.wheelsets
@@ -171,10 +222,16 @@ class BogieMatrices:
         d = [slice(n * nf + nv + i * nd, n * nf + nv + (i + 1) * nd) for i in range(n)]
         return f, v, d
 
-    def build(self, speeds, outputs):
-        """(A, B, C, D) at the speeds: shapes (S, n, n), (S, n, N), (S, r, n), (S, r, N)."""
+    def build(self, speeds, outputs, sets=None):
+        """(A, B, C, D) of the cases: shapes (S, n, n), (S, n, N), (S, r, n), (S, r, N).
+
+        Case ``s`` is the parameter set ``sets[s]`` (all 0 by default) at ``speeds[s]``.
+        """
         v = np.asarray(speeds, float)
         s_count, n_w = v.size, self.bogie.wheelsets
+        k = np.zeros(s_count, dtype=np.intp) if sets is None else np.asarray(sets, dtype=np.intp)
+        av, bv, cv, dv = self.av[k], self.bv[k], self.cv[k], self.dv[k]
+        ad, bd, cd, dd = self.ad[k], self.bd[k], self.cd[k], self.dd[k]
         nf, nv, nd = self.sizes
         fs, vs, ds = self._slices()
         p = self.p
@@ -191,42 +248,42 @@ class BogieMatrices:
         for i in range(n_w):
             a[:, fs[i], fs[i]] = v[:, None, None] * self.a1[None]
             b[:, fs[i], i] = np.sqrt(v)[:, None] * self.b1[None, :, 0]
-        a[:, vs, :n_w * nf] = self.bv @ cf
-        a[:, vs, vs] = self.av
-        b[:, vs, :] = self.bv @ df
+        a[:, vs, :n_w * nf] = bv @ cf
+        a[:, vs, vs] = av
+        b[:, vs, :] = bv @ df
         # T_i = Cv_T x_V + Dv_T U
         t_c = np.zeros((s_count, n_w, self.n))
         t_d = np.zeros((s_count, n_w, n_w))
-        t_c[:, :, :n_w * nf] = self.dv[self.t_rows] @ cf
-        t_c[:, :, vs] = self.cv[self.t_rows]
-        t_d[:] = self.dv[self.t_rows] @ df
+        t_c[:, :, :n_w * nf] = dv[:, self.t_rows] @ cf
+        t_c[:, :, vs] = cv[:, self.t_rows]
+        t_d[:] = dv[:, self.t_rows] @ df
         for i in range(n_w):
-            a[:, ds[i], :] += self.bd[None, :, 0:1] * t_c[:, i:i + 1, :]
-            a[:, ds[i], ds[i]] += self.ad
-            b[:, ds[i], :] = self.bd[None, :, 0:1] * t_d[:, i:i + 1, :]
+            a[:, ds[i], :] += bd[:, :, 0:1] * t_c[:, i:i + 1, :]
+            a[:, ds[i], ds[i]] += ad
+            b[:, ds[i], :] = bd[:, :, 0:1] * t_d[:, i:i + 1, :]
         c = np.zeros((s_count, len(outputs), self.n))
         d = np.zeros((s_count, len(outputs), n_w))
-        drive_labels = list(self.drive.output_labels)
+        drive_labels = self.drive_outputs
         for r, name in enumerate(outputs):
             base, _, index = name.rpartition("_")
-            if name in self.vert.output_labels:
-                j = self.vert.output_labels.index(name)
-                c[:, r, :n_w * nf] = self.dv[j] @ cf
-                c[:, r, vs] = self.cv[j]
-                d[:, r] = self.dv[j] @ df
+            if name in self.vert_outputs:
+                j = self.vert_outputs.index(name)
+                c[:, r, :n_w * nf] = (dv[:, None, j] @ cf)[:, 0]
+                c[:, r, vs] = cv[:, j]
+                d[:, r] = (dv[:, None, j] @ df)[:, 0]
             elif base in drive_labels and index.isdigit() and 1 <= int(index) <= n_w:
                 i, o = int(index) - 1, drive_labels.index(base)
-                c[:, r] = self.dd[o, 0] * t_c[:, i]
-                c[:, r, ds[i]] += self.cd[o]
-                d[:, r] = self.dd[o, 0] * t_d[:, i]
+                c[:, r] = dd[:, o, 0:1] * t_c[:, i]
+                c[:, r, ds[i]] += cd[:, o]
+                d[:, r] = dd[:, o, 0:1] * t_d[:, i]
             elif base in self.filter_labels and index.isdigit() and 1 <= int(index) <= n_w:
-                i, k = int(index) - 1, self.filter_labels.index(base)
+                i, k_row = int(index) - 1, self.filter_labels.index(base)
                 power = ("u", "du", "ddu").index(base)
-                c[:, r, fs[i]] = v[:, None] ** power * self.filter_c[k][None]
-                d[:, r, i] = v ** (power - 0.5) * self.filter_d[k, 0]
+                c[:, r, fs[i]] = v[:, None] ** power * self.filter_c[k_row][None]
+                d[:, r, i] = v ** (power - 0.5) * self.filter_d[k_row, 0]
             else:
                 raise SignalError(f"the bogie has no output {name!r}; outputs are T_i, M_i and the other "
-                                  f"drive outputs per wheelset, {', '.join(self.vert.output_labels[n_w:])}")
+                                  f"drive outputs per wheelset, {', '.join(self.vert_outputs[n_w:])}")
         return a, b, c, d
 
 
@@ -236,40 +293,58 @@ def _state_scaling(a):
     return scale
 
 
+def _inverse(matrices):
+    """Inverses of a stack of matrices; NaN for a singular one (its cases go to the exact route)."""
+    try:
+        return np.linalg.inv(matrices)
+    except np.linalg.LinAlgError:
+        out = np.full(matrices.shape, np.nan, dtype=np.result_type(matrices, float))
+        for index in np.ndindex(matrices.shape[:-2]):
+            try:
+                out[index] = np.linalg.inv(matrices[index])
+            except np.linalg.LinAlgError:
+                pass
+        return out
+
+
 def _eig(block):
-    """Eigenvalues, unit eigenvectors, their inverse and the first-order eigenvalue error bounds."""
+    """Eigenvalues, unit eigenvectors, their inverse and the first-order eigenvalue error bounds
+    of a matrix or a stack of matrices (leading axes)."""
     lam, vec = np.linalg.eig(block)
-    inv = np.linalg.inv(vec)
+    inv = _inverse(vec)
     # |δλ_i| ≲ ε ‖A‖ ‖x_i‖ ‖y_i‖ (x_i unit, y_i the row of V⁻¹ with y_i x_i = 1)
-    error = _EPS * np.linalg.norm(block, 2) * np.linalg.norm(inv, axis=1)
+    error = _EPS * np.linalg.norm(block, 2, axis=(-2, -1))[..., None] * np.linalg.norm(inv, axis=-1)
     return lam, vec, inv, error
 
 
-def block_eigenvectors(mats, a, speeds):
+def block_eigenvectors(mats, a, speeds, sets=None, first=None):
     """Eigenvalues (S, n), eigenvectors (S, n, n) and eigenvalue error bounds (S, n) of the
     block lower-triangular A = [[A_F], [A_VF, A_V], [A_DF, A_DV, A_D]] (filters, vertical
     model, drives), from the eigendecompositions of its diagonal blocks: the filter's at one
-    speed scaled by v, the vertical model's and the drive's once. A mode of a block above
-    reaches the blocks below through (λ − A_V)⁻¹ and (λ − A_D)⁻¹.
+    speed scaled by v, the vertical model's and the drive's once per parameter set (case
+    ``first[k]`` of set ``k``; ``sets[s]`` the set of case ``s``, all 0 by default). A mode of a
+    block above reaches the blocks below through (λ − A_V)⁻¹ and (λ − A_D)⁻¹.
     """
     n_w = mats.bogie.wheelsets
     fs, vs, ds = mats._slices()
     nf, nv, nd = mats.sizes
     count, n = a.shape[0], a.shape[1]
-    lam_f, vec_f, _, err_f = _eig(a[0, fs[0], fs[0]] / speeds[0])
-    lam_v, vec_v, inv_v, err_v = _eig(a[0, vs, vs])
-    lam_d, vec_d, inv_d, err_d = _eig(a[0, ds[0], ds[0]])
+    if sets is None:
+        sets, first = np.zeros(count, dtype=np.intp), np.zeros(1, dtype=np.intp)
+    lam_f, vec_f, _, err_f = (x[sets] for x in _eig(a[first][:, fs[0], fs[0]] / speeds[first][:, None, None]))
+    lam_v, vec_v, inv_v, err_v = (x[sets] for x in _eig(a[first][:, vs, vs]))
+    lam_d, vec_d, inv_d, err_d = (x[sets] for x in _eig(a[first][:, ds[0], ds[0]]))
     lam = np.zeros((count, n), complex)
     err = np.zeros((count, n))
     vec = np.zeros((count, n, n), complex)
     f_cols = np.arange(n_w * nf)
-    lam[:, f_cols] = speeds[:, None] * np.tile(lam_f, n_w)[None]
-    err[:, f_cols] = speeds[:, None] * np.tile(err_f, n_w)[None]
+    lam[:, f_cols] = speeds[:, None] * np.tile(lam_f, n_w)
+    err[:, f_cols] = speeds[:, None] * np.tile(err_f, n_w)
     for i in range(n_w):
         vec[:, fs[i], fs[i]] = vec_f
     # vertical components of the filter modes: x_V = W (W⁻¹ A_VF x_F)/(λ − μ)
     forcing = a[:, vs, :n_w * nf] @ vec[:, :n_w * nf, :n_w * nf]                     # (S, nv, F modes)
-    modal = (inv_v @ forcing) / (lam[:, None, f_cols] - lam_v[None, :, None])
+    modal = (inv_v @ forcing) / (lam[:, None, f_cols] - lam_v[:, :, None])
     vec[:, vs, f_cols] = vec_v @ modal
     v_cols = np.arange(n_w * nf, n_w * nf + nv)
     lam[:, v_cols], err[:, v_cols] = lam_v, err_v
@@ -281,7 +356,7 @@ def block_eigenvectors(mats, a, speeds):
     for i in range(n_w):
         vec[:, ds[i], d_cols[i * nd:(i + 1) * nd]] = vec_d
         forcing = a[:, ds[i], :][:, :, upper] @ vec[:, upper][:, :, upper]             # (S, nd, upper modes)
-        modal = (inv_d @ forcing) / (lam[:, None, upper] - lam_d[None, :, None])
+        modal = (inv_d @ forcing) / (lam[:, None, upper] - lam_d[:, :, None])
         vec[:, ds[i], upper] = vec_d @ modal
     vec /= np.linalg.norm(vec, axis=1, keepdims=True)
     return lam, vec, err
@@ -300,11 +375,8 @@ def eigen_covariances(lam, vec, lam_error, b, c, delays):
     ok &= np.max(lam.real, axis=1) < -STABILITY_RTOL * np.max(np.abs(lam), axis=1)
     vec = np.where(ok[:, None, None], vec, np.eye(vec.shape[1]))
     lam = np.where(ok[:, None], lam, -1.0)
-    try:
-        inv = np.linalg.inv(vec)
-    except np.linalg.LinAlgError:  # one singular basis: every speed by the exact route
-        nan = np.full((vec.shape[0], c.shape[1]), np.nan)
-        return np.full((vec.shape[0], c.shape[1], c.shape[1]), np.nan), nan, nan, np.zeros(vec.shape[0], bool)
+    inv = _inverse(vec)  # a singular basis gives NaN: that case goes to the exact route
+    ok &= np.all(np.isfinite(inv), axis=(1, 2))
     bt = inv @ b                                         # (S, n, N)
     n_w = b.shape[2]
     # lead_l = Σ_{k≤l} b̃_k e^{λ(τ_l − τ_k)};  trail_k = Σ_{l<k} b̃_l e^{λ(τ_k − τ_l)}
@@ -382,40 +454,98 @@ def bogie_covariances(scenario, speeds, bogie=None, *, outputs=None, drive=None,
         raise SignalError(f"`bogie` must be a railstoch Bogie, got {type(bogie).__name__}")
     speeds = np.array([check_speed("speed", v) for v in np.atleast_1d(np.asarray(speeds, float))])
     mats = BogieMatrices(scenario, bogie, drive)
-    outputs = tuple(default_outputs(bogie, mats.drive) if outputs is None else outputs)
+    outputs = tuple(default_outputs(bogie, mats.drive_outputs) if outputs is None else outputs)
     if not outputs:
         raise SignalError("no outputs requested")
+    res = case_covariances(mats, speeds, outputs, lambda k: (scenario, bogie), guard_rtol=guard_rtol)
+    return BogieCovariances(speeds, outputs, res.cov, res.dvar, res.estimate, res.exact, res.inaccurate)
+
+
+@dataclasses.dataclass
+class CaseCovariances:
+    """The arrays of :func:`case_covariances`, one row per case."""
+
+    cov: np.ndarray
+    dvar: np.ndarray
+    estimate: np.ndarray
+    exact: np.ndarray
+    inaccurate: np.ndarray
+    unstable: np.ndarray
+    max_real_eigenvalue: np.ndarray
+
+
+def _middle_cases(sets, count):
+    """For each parameter set, the middle one of its cases (in case order)."""
+    order = np.argsort(sets, kind="stable")
+    sizes = np.bincount(sets, minlength=count)
+    starts = np.concatenate([[0], np.cumsum(sizes)[:-1]])
+    return order[starts + sizes // 2]
+
+
+def case_covariances(mats, speeds, outputs, case_model, *, sets=None, guard_rtol=GUARD_RTOL, flag_unstable=False):
+    r"""Exact-delay covariances of the bogie's outputs for cases = (parameter set, speed) pairs.
+
+    ``mats`` holds the K parameter sets (:class:`BogieMatrices`), ``sets`` (S,) the set of
+    each case (all 0 by default), ``speeds`` (S,) [m/s]. One batched eigenbasis evaluation,
+    guarded: a case whose error estimate exceeds ``guard_rtol``, whose eigenvalues come
+    within the stability margin or whose result is not finite is solved again by the
+    per-case exact route, :func:`~railstoch.bogie_system` and :func:`~railstoch.covariance`
+    with :func:`~railstoch.bogie_delays`, on ``case_model(k)`` → ``(scenario, bogie)`` of its
+    set, and flagged in ``exact``. With ``flag_unstable`` a case that is not asymptotically
+    stable is flagged in ``unstable`` (NaN results) instead of raising
+    :class:`~railstoch.StabilityError`.
+    """
     count, r = speeds.size, len(outputs)
+    sets = np.zeros(count, dtype=np.intp) if sets is None else np.asarray(sets, dtype=np.intp)
     cov = np.full((count, r, r), np.nan)
     dvar = np.full((count, r), np.nan)
     estimate = np.full((count, r), np.inf)
     exact = np.zeros(count, bool)
     inaccurate = np.zeros(count, bool)
+    unstable = np.zeros(count, bool)
+    max_re = np.full(count, np.nan)
     if count == 0:
-        return BogieCovariances(speeds, outputs, cov, dvar, estimate, exact, inaccurate)
-    a, b, c, d = mats.build(speeds, outputs)
-    scale = _state_scaling(a[count // 2])
-    a = a / scale[None, :, None] * scale[None, None, :]
-    b = b / scale[None, :, None]
-    c = c * scale[None, None, :]
-    delays = np.array(bogie.positions())[None, :] / speeds[:, None]
-    lam, vec, lam_error = block_eigenvectors(mats, a, speeds)
+        return CaseCovariances(cov, dvar, estimate, exact, inaccurate, unstable, max_re)
+    a, b, c, d = mats.build(speeds, outputs, sets)
+    # The states scaled once per parameter set: the balancing of its A at its middle speed.
+    first = _middle_cases(sets, mats.sets)
+    present = np.bincount(sets, minlength=mats.sets) > 0
+    scale = np.ones((mats.sets, a.shape[1]))
+    for k in np.flatnonzero(present):
+        scale[k] = _state_scaling(a[first[k]])
+    scale = scale[sets]
+    a = a / scale[:, :, None] * scale[:, None, :]
+    b = b / scale[:, :, None]
+    c = c * scale[:, None, :]
+    delays = np.array(mats.bogie.positions())[None, :] / speeds[:, None]
+    lam, vec, lam_error = block_eigenvectors(mats, a, speeds, sets, first)
+    with np.errstate(invalid="ignore"):
+        max_re = np.max(lam.real, axis=1)
+        magnitude = np.max(np.abs(lam), axis=1)
     cov, dvar, estimate, ok = eigen_covariances(lam, vec, lam_error, b, c, delays)
+    if flag_unstable:  # clearly unstable (as the study engine decides): no exact solve
+        unstable = max_re > STABILITY_RTOL * np.maximum(1.0, magnitude)
     # Direct white-noise paths: an output with D ≠ 0 is infinite; a derivative with C B ≠ 0 too.
     white = np.any(d != 0, axis=2)
     white_rate = np.any(np.abs(c @ b) > 0, axis=2) | white
     finite = ~white
     bad = ~ok | np.any(~(estimate <= guard_rtol) & finite, axis=1) | np.any(~np.isfinite(cov) & finite[:, :, None]
                                                                             & finite[:, None, :], axis=(1, 2))
-    for s in np.flatnonzero(bad):
+    for s in np.flatnonzero(bad & ~unstable):
         v = float(speeds[s])
+        scenario, bogie = case_model(int(sets[s]))
         try:
-            res = covariance(bogie_system(scenario, bogie, v, drive=drive, outputs=list(outputs)),
+            res = covariance(bogie_system(scenario, bogie, v, drive=mats.drive, outputs=list(outputs)),
                              delays=bogie_delays(bogie, v))
         except AccuracyError:
             if not ok[s]:
                 raise
             inaccurate[s] = True
+            continue
+        except StabilityError:
+            if not flag_unstable:
+                raise
+            unstable[s] = True
             continue
         cov[s] = res.matrix
         dvar[s] = res.derivative_variance
@@ -429,4 +559,5 @@ def bogie_covariances(scenario, speeds, bogie=None, *, outputs=None, drive=None,
     dvar = np.where(fast[:, None] & white_rate, np.inf, np.maximum(dvar, 0.0))
     estimate = np.where(fast[:, None] & white, 0.0, estimate)
     cov[:, diag, diag] = np.maximum(cov[:, diag, diag], 0.0)
-    return BogieCovariances(speeds, outputs, cov, dvar, estimate, exact, inaccurate)
+    cov[unstable], dvar[unstable], estimate[unstable] = np.nan, np.nan, np.nan
+    return CaseCovariances(cov, dvar, estimate, exact, inaccurate, unstable, max_re)
