@@ -180,6 +180,7 @@ class BogieMatrices:
         n = bogie.wheelsets
         values, count = parameter_values(scenario, bogie, sets)
         self.sets = count
+        self.spacing = values["bogie.wheelset_spacing"]  # (K,) [m]: the delays of each set
         hertz = scenario.track.contact_stiffness is not None
         vdata = bogie_model_matrices(n, *(values[key] for key in VERTICAL_KEYS),
                                      kh=values["track.contact_stiffness"] if hertz else None)
@@ -517,7 +518,8 @@ def case_covariances(mats, speeds, outputs, case_model, *, sets=None, guard_rtol
     a = a / scale[:, :, None] * scale[:, None, :]
     b = b / scale[:, :, None]
     c = c * scale[:, None, :]
-    delays = np.array(mats.bogie.positions())[None, :] / speeds[:, None]
+    # x_i/v [s], x_i = (i - 1) a of the case's own spacing
+    delays = (np.arange(mats.bogie.wheelsets)[None, :] * mats.spacing[sets][:, None]) / speeds[:, None]
     lam, vec, lam_error = block_eigenvectors(mats, a, speeds, sets, first)
     with np.errstate(invalid="ignore"):
         max_re = np.max(lam.real, axis=1)
