@@ -541,7 +541,9 @@ def case_covariances(mats, speeds, outputs, case_model, *, sets=None, guard_rtol
                              delays=bogie_delays(bogie, v))
         except AccuracyError:
             if not ok[s]:
-                raise
+                if not flag_unstable:
+                    raise
+                cov[s], dvar[s] = np.nan, np.nan  # no batched values to keep: none was computed
             inaccurate[s] = True
             continue
         except StabilityError:

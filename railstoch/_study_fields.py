@@ -18,6 +18,7 @@ import numpy as np
 from ._errors import ParameterError
 from ._validate import scenario_argument, shown
 from ._warnings import PlausibilityWarning
+from .bogie import BOGIE_FIELDS
 from .parameters import SPEED_META, Adhesion, Drive, Track, Vehicle, check_speed, value_message
 from .quantities import OUTPUT_UNITS  # units of the outputs whose σ a study can report (the registry)
 from .scenario import SCHEMA
@@ -71,6 +72,8 @@ def study_fields(scenario=None, *, vertical=None, drive=None):
                     and getattr(scenario.adhesion, "law", None) is not None):
                 continue  # β is the paper's law's: the other laws' slope follows from their own parameters
             fields[f"{section}.{key}"] = unit
+    if scenario is not None and getattr(scenario, "bogie", None) is not None:
+        fields.update(BOGIE_FIELDS)  # a bogie scenario's study varies its bogie too
     if vertical is None and drive is None:
         return fields
     followed = {field for block in (vertical, drive) if hasattr(block, "links") for field in block.links().values()}
@@ -98,6 +101,9 @@ def _unknown_field(name, scenario, *, vertical=None, drive=None):
             f"(set [track] contact_stiffness); valid fields: {valid}"
         )
     unit = study_fields().get(name)
+    if name == "bogie.wheelsets" and getattr(scenario, "bogie", None) is not None:
+        return ParameterError("`bogie.wheelsets` [-] cannot be varied (it is the structure of the model and its "
+                              "outputs); study one scenario per number of wheelsets")
     if name == "adhesion.creep_slope" and getattr(scenario.adhesion, "law", None) is not None:
         return ParameterError(f"`{name}` [{unit}] is a parameter of law 'constant' only, got law "
                               f"{scenario.adhesion.law!r} (its slope follows from its own parameters); valid fields: {valid}")
@@ -128,7 +134,7 @@ def _check_values(scenario, name, values, *, vertical=None, drive=None):
     largest value checks them all. A parameter of a user's block is checked for finite
     values only (its model function decides what else it accepts).
     """
-    unit = study_fields(vertical=vertical, drive=drive)[name]
+    unit = {**study_fields(vertical=vertical, drive=drive), **BOGIE_FIELDS}[name]
     if values.ndim != 1 or values.size == 0:
         raise ParameterError(f"`{name}` needs a non-empty 1-D array of values [{unit}]")
     if not np.all(np.isfinite(values)):
@@ -223,15 +229,15 @@ def case_scenario(scenario, case):
     return scenario.replace(**changes)
 
 
-def _single_wheelset(scenario):
-    """Refuse a bogie scenario: the study engine computes the single-wheelset model."""
-    if getattr(scenario, "bogie", None) is not None:  # one wheelset's model would silently misread it
-        raise ParameterError(f"scenario {scenario.source} has a [bogie] section: the study engine computes one "
-                             "wheelset; use railstoch.bogie_covariances (or `railstoch sweep`) for its wheelsets")
+def _single_wheelset(scenario, *, vertical=None, drive=None):
+    """Refuse a user's vertical block for a bogie scenario (its vertical model is the bogie's)."""
+    if getattr(scenario, "bogie", None) is not None and vertical is not None:
+        raise ParameterError(f"scenario {scenario.source} has a [bogie] section, whose vertical model is the "
+                             "bogie's: give no `vertical` block")
 
 
 def _as_cases(scenario, cases, *, vertical=None, drive=None):
-    _single_wheelset(scenario)
+    _single_wheelset(scenario, vertical=vertical, drive=drive)
     if not isinstance(cases, Mapping):
         raise ParameterError("`cases` must be a mapping {field: values}, fields as in study_fields()")
     if "speed" not in cases:

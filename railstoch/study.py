@@ -40,6 +40,7 @@ from __future__ import annotations
 
 import warnings
 
+from ._bogie_study import BogieEngine
 from ._errors import ParameterError
 from ._output import ProgressBar
 from ._study_engine import _evaluate_arrays, engine_for, evaluate_chunk
@@ -144,14 +145,27 @@ def evaluate(scenario, cases, *, outputs=("M",), k=3.0, derivative_outputs=(), m
     arrays = _as_cases(scenario_argument(scenario), cases, vertical=vertical, drive=drive)
     k = level(k)
     outputs = tuple(dict.fromkeys(("M",) + tuple(names_argument("outputs", outputs))))
-    engine = engine_for(scenario, outputs, tuple(names_argument("derivative_outputs", derivative_outputs)),
-                        vertical=vertical, drive=drive)
+    engine = _engine(scenario, outputs, tuple(names_argument("derivative_outputs", derivative_outputs)),
+                     vertical=vertical, drive=drive)
     _warn(study_warnings(scenario, arrays))
-    result = _evaluate_arrays(engine, arrays, k, margins)
+    result = _run(engine, arrays, k, margins)
     count = unloading_count(result)
     if count:
         warnings.warn(unloading_text(count, len(result)), UnloadingWarning, stacklevel=2)
     return result
+
+
+def _engine(scenario, outputs, derivative_outputs, *, vertical=None, drive=None):
+    """The study engine of the scenario's model: the bogie's for a scenario with ``[bogie]``."""
+    if getattr(scenario, "bogie", None) is not None:
+        return BogieEngine(scenario, outputs, derivative_outputs, vertical=vertical, drive=drive)
+    return engine_for(scenario, outputs, derivative_outputs, vertical=vertical, drive=drive)
+
+
+def _run(engine, arrays, k, margins):
+    if isinstance(engine, BogieEngine):
+        return engine.evaluate(arrays, k, margins)
+    return _evaluate_arrays(engine, arrays, k, margins)
 
 
 #: Default largest sweep [cases]: 10⁷ cases are about 1 GB of CSV and, on one core, an
@@ -238,17 +252,19 @@ def sweep(scenario, speeds=None, vary=None, *, outputs=("M",), k=3.0, chunk_size
             "narrow the ranges, or raise `max_cases` if you mean it"
         )
     _warn(study_warnings(scenario, dict(grid.axes)))
+    if scheduler is not None and scenario.bogie is not None:
+        raise ParameterError("`scheduler`: a bogie sweep runs in this process (give scheduler=None)")
     if scheduler is not None:
         return sweep_distributed(grid, outputs=outputs, k=k, chunk_size=chunk_size, scheduler=scheduler,
                                  progress=progress, sink=sink)
-    engine = engine_for(scenario, tuple(dict.fromkeys(("M",) + tuple(names_argument("outputs", outputs)))), (),
-                        vertical=vertical, drive=drive)
+    engine = _engine(scenario, tuple(dict.fromkeys(("M",) + tuple(names_argument("outputs", outputs)))), (),
+                     vertical=vertical, drive=drive)
     bar = ProgressBar(len(grid), "cases", enabled=None if progress is None else bool(progress))
     parts = []
     unloading = 0
     try:
         for start, stop in grid.chunks(chunk_size):
-            part = _evaluate_arrays(engine, grid.cases(start, stop), k, margins)
+            part = _run(engine, grid.cases(start, stop), k, margins)
             unloading += unloading_count(part)
             if sink is None:
                 parts.append(part)

@@ -1,0 +1,168 @@
+r"""Parameter studies of a bogie: σ of every wheelset's outputs for arrays of cases.
+
+A case of a bogie scenario (one with a ``[bogie]`` section) is a parameter set — any
+numeric field of the scenario's vehicle, track, drive and adhesion and of its bogie
+(``bogie.wheelset_spacing`` [m], ``bogie.frame_mass`` [kg], …) — at one running speed.
+The cases of one call are grouped by their distinct parameter sets; the vertical bogie
+model and the drives of every set come from their model functions with a leading set
+axis, and the exact-delay covariance of all cases is one batched eigenbasis evaluation
+(:func:`railstoch._batched_bogie.case_covariances`). A case its accuracy guard refuses is
+solved by the per-case exact route, :func:`~railstoch.bogie_system` and
+:func:`~railstoch.covariance` with :func:`~railstoch.bogie_delays`: its ``route`` is
+``"lyapunov"``, the others' ``"batched"``.
+
+Columns: the case fields, ``sigma_M`` [N m] (the most loaded wheelset's, the largest
+σ of ``M_1 … M_N``), ``sigma_<y>_<i>`` of each requested output per wheelset (``M``,
+``T``, ``F_k``, …; a frame output such as ``z_f`` or ``phi`` as ``sigma_<y>``),
+``sigma_rate_…`` of the derivative outputs, ``corr_M_1_M_2`` [-] (N ≥ 2),
+``mean_shaft_torque`` [N m], ``dynamic_factor`` [-] (of ``sigma_M``) and
+``dynamic_factor_<i>`` per wheelset, ``stable``, ``max_real_eigenvalue`` [1/s],
+``status``, ``unloading_ratio`` [-] (3σ_T/T0 of the most loaded wheelset, where ``T``
+is asked for), ``route`` and ``error_estimate`` [-] (the largest estimated relative
+error of the batched σ's of the case; NaN for the exact and unstable rows).
+"""
+
+from __future__ import annotations
+
+import control as ct
+import numpy as np
+
+from ._batched_bogie import BogieMatrices, case_covariances
+from ._errors import SignalError
+from .bogie import bogie_matrices
+from ._study_fields import case_scenario, study_fields
+from ._study_result import StudyResult
+from .loads import UNLOADING_SIGMAS
+from .quantities import OUTPUT_UNITS
+
+__all__ = ["BogieEngine"]
+
+#: Cases per batched evaluation [-]: about a dozen (S, n, n) complex arrays are live at once
+#: (n ≈ 20–40 states), so 1024 cases keep them to some tens of MB.
+BATCH = 1024
+
+
+class BogieEngine:
+    """The structure of a bogie scenario's model, fixed once; evaluates arrays of cases.
+
+    ``outputs`` and ``derivative_outputs`` name signals of one wheelset (``"M"``, ``"T"``,
+    ``"F_k"``: one column per wheelset) or of the bogie (``"z_f"``, ``"phi"``, ``"M_2"``).
+    ``drive`` is ``None`` (the built-in drive) or a fixed :class:`control.StateSpace` used for
+    every wheelset.
+    """
+
+    def __init__(self, scenario, outputs, derivative_outputs=(), *, vertical=None, drive=None):
+        self.scenario = scenario
+        self.bogie = scenario.bogie
+        if vertical is not None:
+            raise SignalError("a bogie scenario has its own vertical model (the [bogie] section): "
+                              "give no `vertical` block")
+        if drive is not None and not isinstance(drive, ct.StateSpace):
+            raise SignalError("the drive of a bogie study must be a fixed control.StateSpace (input 'T', output "
+                              f"'M') used for every wheelset, got {type(drive).__name__}")
+        self.drive = drive
+        probe = BogieMatrices(scenario, self.bogie, drive)
+        n = self.n = self.bogie.wheelsets
+        per_wheelset = set(probe.drive_outputs) | {name[:-2] for name in probe.vert_outputs if name.endswith("_1")}
+        per_wheelset |= {label for label in probe.filter_labels}
+        units = dict(zip(probe.vert_outputs, _vertical_units(scenario, self.bogie)))
+        self.columns = []  # (column, signal, unit, derivative)
+        for derivative, names in ((False, ("M",) + tuple(outputs)), (True, tuple(derivative_outputs))):
+            for name in dict.fromkeys(names):
+                signals = [f"{name}_{i + 1}" for i in range(n)] if name in per_wheelset else [name]
+                for signal in signals:
+                    base = signal.rpartition("_")[0] if name in per_wheelset else signal
+                    unit = units.get(signal, OUTPUT_UNITS.get(base, ""))
+                    prefix = "sigma_rate_" if derivative else "sigma_"
+                    self.columns.append((prefix + signal, signal, f"{unit}/s" if derivative else unit, derivative))
+        self.signals = list(dict.fromkeys(signal for _, signal, _, _ in self.columns))
+        probe.build(np.array([1.0]), self.signals)  # an unknown output: the SignalError naming the valid ones
+        self.outputs = tuple(dict.fromkeys(("M",) + tuple(outputs)))
+        self.fields = study_fields(scenario)
+
+    def _case_model(self, names, values):
+        """``k`` → (scenario, bogie) of parameter set ``k`` (``values`` (K, len(names)))."""
+        def model(k):
+            sc = case_scenario(self.scenario, dict(zip(names, values[k]))) if names else self.scenario
+            return sc, sc.bogie
+        return model
+
+    def covariances(self, arrays):
+        """The :class:`~railstoch._batched_bogie.CaseCovariances` of the cases ``arrays``."""
+        speeds = np.asarray(arrays["speed"], float)
+        names = [name for name in arrays if name != "speed"]
+        if names:
+            table = np.stack([np.asarray(arrays[name], float) for name in names], axis=1)
+            values, inverse = np.unique(table, axis=0, return_inverse=True)
+            inverse = inverse.reshape(-1)
+            sets = {name: values[:, j] for j, name in enumerate(names)}
+        else:
+            values, inverse, sets = np.empty((1, 0)), np.zeros(speeds.size, dtype=np.intp), None
+        mats = BogieMatrices(self.scenario, self.bogie, self.drive, sets)
+        return case_covariances(mats, speeds, self.signals, self._case_model(names, values), sets=inverse,
+                                flag_unstable=True)
+
+    def evaluate(self, arrays, k, margins=False):
+        """The :class:`~railstoch.StudyResult` of the cases ``arrays`` (``{field: (S,)}``)."""
+        count = len(arrays["speed"])
+        parts = [self._evaluate_block({name: a[start:start + BATCH] for name, a in arrays.items()}, k, margins)
+                 for start in range(0, count, BATCH)] if count else [self._evaluate_block(arrays, k, margins)]
+        return parts[0] if len(parts) == 1 else StudyResult.concatenate(parts)
+
+    def _evaluate_block(self, arrays, k, margins):
+        count = len(arrays["speed"])
+        res = self.covariances(arrays)
+        stable = ~res.unstable
+        index = {signal: j for j, signal in enumerate(self.signals)}
+        columns, units = {}, {}
+        for name, a in arrays.items():
+            columns[name], units[name] = a, self.fields[name]
+        with np.errstate(invalid="ignore"):
+            sigma = {s: np.sqrt(res.cov[:, j, j]) for s, j in index.items()}
+            rate = {s: np.sqrt(res.dvar[:, j]) for s, j in index.items()}
+        shaft = [f"M_{i + 1}" for i in range(self.n)]
+        worst = np.max([sigma[s] for s in shaft], axis=0)
+        columns["sigma_M"], units["sigma_M"] = np.where(stable, worst, np.nan), "N m"
+        for column, signal, unit, derivative in self.columns:
+            columns[column] = np.where(stable, (rate if derivative else sigma)[signal], np.nan)
+            units[column] = unit
+        if self.n >= 2:
+            with np.errstate(invalid="ignore", divide="ignore"):
+                corr = res.cov[:, index["M_1"], index["M_2"]] / (sigma["M_1"] * sigma["M_2"])
+            columns["corr_M_1_M_2"], units["corr_M_1_M_2"] = np.where(stable, corr, np.nan), "-"
+        p = {name: np.broadcast_to(arrays[name] if name in arrays else _field(self.scenario, name), (count,))
+             for name in ("vehicle.wheel_radius", "adhesion.adhesion_coefficient", "adhesion.static_wheel_load")}
+        m0 = p["vehicle.wheel_radius"] * p["adhesion.adhesion_coefficient"] * p["adhesion.static_wheel_load"]
+        columns["mean_shaft_torque"], units["mean_shaft_torque"] = m0, "N m"
+        columns["dynamic_factor"], units["dynamic_factor"] = 1.0 + k * columns["sigma_M"] / np.abs(m0), "-"
+        for i in range(self.n):
+            columns[f"dynamic_factor_{i + 1}"] = 1.0 + k * columns[f"sigma_M_{i + 1}"] / np.abs(m0)
+            units[f"dynamic_factor_{i + 1}"] = "-"
+        columns["stable"], units["stable"] = stable, ""
+        max_re = res.max_real_eigenvalue if margins else np.where(stable, np.nan, res.max_real_eigenvalue)
+        columns["max_real_eigenvalue"], units["max_real_eigenvalue"] = max_re, "1/s"
+        columns["status"] = np.where(stable, np.where(res.inaccurate, "inaccurate", "ok"), "unstable")
+        units["status"] = ""
+        if "T" in self.outputs:
+            # 3σ_T/T0 [-] of the wheelset nearest to unloading (inf with rigid contact, σ_T = inf)
+            worst_t = np.max([columns[f"sigma_T_{i + 1}"] for i in range(self.n)], axis=0)
+            columns["unloading_ratio"] = UNLOADING_SIGMAS * worst_t / p["adhesion.static_wheel_load"]
+            units["unloading_ratio"] = "-"
+        route = np.where(res.exact, "lyapunov", "batched").astype("<U8")
+        columns["route"], units["route"] = route, ""
+        asked = [index[signal] for _, signal, _, _ in self.columns]
+        # the estimate is of the variances: half of it is that of σ
+        error = 0.5 * np.max(res.estimate[:, asked], axis=1)
+        columns["error_estimate"] = np.where((route == "batched") & stable, error, np.nan)
+        units["error_estimate"] = "-"
+        return StudyResult(columns, units)
+
+
+def _field(scenario, name):
+    section, _, key = name.partition(".")
+    return float(getattr(getattr(scenario, section), key))
+
+
+def _vertical_units(scenario, bogie):
+    """The units of the vertical bogie model's outputs, in their order."""
+    return bogie_matrices(scenario.vehicle, scenario.track, bogie)["units"]
