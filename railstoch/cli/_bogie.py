@@ -5,30 +5,28 @@ Called from one branch of each command's ``run`` (``analyze``, ``sweep``, ``simu
 
 from __future__ import annotations
 
-import csv
-import dataclasses
-import itertools
 import json
 import math
 
 import numpy as np
 from matplotlib.figure import Figure
 
-from .._batched_bogie import bogie_covariances
 from .._bogie_analysis import analyze_bogie
 from .._bogie_report import write_bogie_report
 from .._bogie_simulation import bogie_realisation, bogie_step, sigma_tolerance
-from .._errors import ParameterError, StabilityError
+from .._errors import ParameterError
 from .._output import check_output_directory, staged_directory, write_stdout
 from .._validate import count, numerical_guard, positive
 from ..analysis import result_warnings
+from ..bogie import BOGIE_FIELDS as bogie_fields
 from ..bogie import bogie_delays, bogie_system
 from ..loads import dynamic_factor
 from ..parameters import check_speed, scenario_plausibility
 from ..quantities import SIGNAL_UNITS, csv_header
 from ..report import check_report_directory
 from ..simulation import default_time_step, plot_realisation
-from ..study import case_scenario, study_fields, study_warnings
+from ..study import CsvSink, case_scenario, make_grid, study_fields, study_warnings, sweep
+from ..study import unloading_text
 from ._common import parse_vary
 from ._warnings import emit, quiet
 from .analyze import format_table
@@ -76,35 +74,28 @@ def run_analyze(args, scenario, speeds, k):
 # -- sweep ------------------------------------------------------------------------------------
 #: Fields of the [bogie] section a sweep can vary, with their units (`wheelsets` changes the
 #: outputs themselves and is given in the scenario).
-BOGIE_FIELDS = {f"bogie.{key}": unit for key, unit in (
-    ("wheelset_spacing", "m"), ("frame_mass", "kg"), ("frame_pitch_inertia", "kg m²"),
-    ("secondary_stiffness", "N/m"), ("secondary_damping", "N s/m"))}
+BOGIE_FIELDS = bogie_fields
 
 #: At most this many curves in a bogie sweep's plot; above, the most loaded wheelset's envelope.
 MAX_BOGIE_CURVES = 12
 
 
 def bogie_sweep_fields(scenario):
-    """The fields of a bogie sweep: the study fields of the scenario and the bogie's."""
+    """The fields of a bogie sweep: the study fields of the scenario, the bogie's among them."""
 
-    fields = {name: unit for name, unit in study_fields(scenario).items() if name != "speed"}
-    return {**fields, **BOGIE_FIELDS}
+    return {name: unit for name, unit in study_fields(scenario).items() if name != "speed"}
 
 
 def _bogie_case(scenario, changes):
     """The scenario of one combination of varied values; the parameter classes check them."""
 
-
-    plain = {name: value for name, value in changes.items() if not name.startswith("bogie.")}
-    sc = case_scenario(scenario, plain) if plain else scenario
-    bogie = sc.bogie
-    for name, value in changes.items():
-        if name.startswith("bogie."):
-            try:
-                bogie = dataclasses.replace(bogie, **{name.split(".", 1)[1]: float(value)})
-            except ParameterError as exc:
-                raise ParameterError(f"{name}: {exc}") from None
-    return sc.replace(bogie=bogie) if bogie is not sc.bogie else sc
+    try:
+        return case_scenario(scenario, changes)
+    except ParameterError as exc:
+        name = next(iter(changes)) if len(changes) == 1 else None
+        if name is not None and name.startswith("bogie.") and not str(exc).startswith(name):
+            raise ParameterError(f"{name}: {exc}") from None
+        raise
 
 
 def _parse_bogie_vary(items, scenario):
@@ -126,98 +117,78 @@ def _parse_bogie_vary(items, scenario):
     return parse_vary(items, fields, unknown, refuse=refuse, validate=validate)
 
 
-def _sweep_columns(n):
-    cols = [("sigma_M", "N m"), ("dynamic_factor", "-")]
-    cols += [(f"sigma_M_{i + 1}", "N m") for i in range(n)] + [(f"dynamic_factor_{i + 1}", "-") for i in range(n)]
-    cols += [(f"sigma_T_{i + 1}", "N") for i in range(n)]
-    return cols + [("corr_M_1_M_2", "-")] if n >= 2 else cols
-
-
 def run_sweep(args, scenario, speeds):
-    """``railstoch sweep`` on a bogie scenario: one batched solve per combination of varied values.
+    """``railstoch sweep`` on a bogie scenario, through the study engine (:func:`railstoch.sweep`).
 
-    ``DIR/sweep.csv``: the varied fields, the speed, σ_M and d of the most loaded wheelset,
-    σ_M, d and σ_T of each wheelset, corr(M_1, M_2) and a ``status`` column (``ok``;
-    ``exact`` where the batched guard handed the speed to the per-speed exact route;
-    ``unstable``); ``DIR/sigma_M.png`` and ``DIR/dynamic_factor.png`` per wheelset.
+    ``DIR/sweep.csv``: the study result's columns (the varied fields, the speed, σ_M and d
+    of the most loaded wheelset, σ_M, σ_T and d of each wheelset, corr(M_1, M_2), ``status``
+    ``ok``/``unstable``/``inaccurate``, ``route`` ``batched`` or ``lyapunov`` where the batched
+    guard handed the case to the per-case exact route); ``DIR/sigma_M.png`` and
+    ``DIR/dynamic_factor.png`` per wheelset.
     """
-
-
 
     positive("k", args.k, "-")
     speeds = tuple(check_speed("speed", v) for v in speeds)
     vary = _parse_bogie_vary(args.vary, scenario)
     limit = count("max-cases", args.max_cases, unit="cases")
-    count("chunk-size", args.chunk_size, unit="cases")  # checked as for any sweep; one batch per combination here
-    if args.outputs.strip() not in ("", "M", "M,T", "T,M"):
-        raise ParameterError("--outputs: a bogie sweep writes σ_M and σ_T of every wheelset; give no --outputs")
+    count("chunk-size", args.chunk_size, unit="cases")
     if args.scheduler is not None:
-        raise ParameterError("--scheduler: a bogie sweep runs in this process (a batched solve per combination)")
-    combos = list(itertools.product(*vary.values()))
-    total = len(combos) * len(speeds)
+        raise ParameterError("--scheduler: a bogie sweep runs in this process (one batched solve per chunk)")
+    # σ_T always: it gives the unloading_ratio column 3σ_T/T0.
+    outputs = tuple(dict.fromkeys(["M"] + [o.strip() for o in args.outputs.split(",") if o.strip()] + ["T"]))
+    grid = make_grid(scenario, speeds, vary)
+    total = len(grid)
     if total > limit:
         raise ParameterError(f"the sweep has {total:.4g} cases (speeds × varied values), more than --max-cases "
                              f"{limit}; narrow the ranges, or raise --max-cases if you mean it")
     n = scenario.bogie.wheelsets
-    m0 = scenario.mean_shaft_torque
-    plain = {name: np.asarray(values, float) for name, values in vary.items() if not name.startswith("bogie.")}
-    messages = study_warnings(scenario, {**plain, "speed": np.asarray(speeds)})
-    columns = _sweep_columns(n)
-    header = [f"{name} [{unit}]" for name, unit in
-              [(name, bogie_sweep_fields(scenario)[name]) for name in vary] + [("speed", "m/s")] + columns]
-    outputs = [f"M_{i + 1}" for i in range(n)] + [f"T_{i + 1}" for i in range(n)]
-    curves = []
-    exact_count = unstable_count = 0
-    with staged_directory(args.out, force=args.force) as tmp:
+    messages = study_warnings(scenario, dict(grid.axes))
+    out = check_output_directory(args.out, force=args.force)
+    keep = [f"{name}_{i + 1}" for name in ("sigma_M", "dynamic_factor") for i in range(n)]
+    collected = {name: [] for name in keep + ["status", "route", "unloading_ratio"]}
+    with staged_directory(out, force=args.force) as tmp:
         with open(tmp / "sweep.csv", "w", encoding="utf-8", newline="") as fh:
-            writer = csv.writer(fh)
-            writer.writerow(header + ["status"])
-            for combo in combos:
-                case = _bogie_case(scenario, dict(zip(vary, combo)))
-                with quiet(messages):
-                    try:
-                        cov = bogie_covariances(case, speeds, outputs=outputs)
-                        status = np.where(cov.exact, "exact", "ok")
-                        sig = np.array([cov.std(f"M_{i + 1}") for i in range(n)])
-                        sig_t = np.array([cov.std(f"T_{i + 1}") for i in range(n)])
-                        corr = cov.correlation("M_1", "M_2") if n >= 2 else None
-                    except StabilityError:
-                        sig, sig_t = np.full((n, len(speeds)), np.nan), np.full((n, len(speeds)), np.nan)
-                        corr, status = np.full(len(speeds), np.nan), np.full(len(speeds), "ok", dtype=object)
-                        for s, v in enumerate(speeds):
-                            try:
-                                one = bogie_covariances(case, [v], outputs=outputs)
-                            except StabilityError:
-                                status[s] = "unstable"
-                                continue
-                            status[s] = "exact" if one.exact[0] else "ok"
-                            sig[:, s] = [one.std(f"M_{i + 1}")[0] for i in range(n)]
-                            sig_t[:, s] = [one.std(f"T_{i + 1}")[0] for i in range(n)]
-                            if n >= 2:
-                                corr[s] = one.correlation("M_1", "M_2")[0]
-                exact_count += int(np.count_nonzero(status == "exact"))
-                unstable_count += int(np.count_nonzero(status == "unstable"))
-                worst = np.nanmax(sig, axis=0) if np.isfinite(sig).any() else np.full(len(speeds), np.nan)
-                d_each = np.array([[dynamic_factor(x, m0, args.k) if np.isfinite(x) else np.nan for x in row]
-                                   for row in sig])
-                d_worst = np.array([dynamic_factor(x, m0, args.k) if np.isfinite(x) else np.nan for x in worst])
-                for s, v in enumerate(speeds):
-                    row = list(combo) + [v, worst[s], d_worst[s]] + list(sig[:, s]) + list(d_each[:, s])
-                    row += list(sig_t[:, s]) + ([corr[s]] if n >= 2 else [])
-                    writer.writerow([repr(float(x)) for x in row] + [status[s]])
-                curves.append((combo, sig, d_each))
+            csv_sink = CsvSink(fh)
+
+            def sink(part):
+                csv_sink(part)
+                for name, parts in collected.items():
+                    parts.append(part[name])
+
+            with quiet(messages):
+                sweep(scenario, grid.axes[-1][1], dict(grid.axes[:-1]), outputs=outputs, k=args.k,
+                      chunk_size=args.chunk_size, progress=None, sink=sink, max_cases=limit)
+        data = {name: np.concatenate(parts) for name, parts in collected.items()}
+        combos = total // len(speeds)
+        axes = grid.axes[:-1]
+        curves = []
+        for c in range(combos):
+            rows = slice(c * len(speeds), (c + 1) * len(speeds))
+            combo = [values[i] for (_, values), i in zip(axes, np.unravel_index(c, [len(v) for _, v in axes]))]
+            sig = np.array([data[f"sigma_M_{i + 1}"][rows] for i in range(n)])
+            d_each = np.array([data[f"dynamic_factor_{i + 1}"][rows] for i in range(n)])
+            curves.append((combo, sig, d_each))
         source = f"{scenario.source}, {scenario.irregularity.name}"
         _bogie_sweep_plot(tmp / "sigma_M.png", list(vary), speeds, curves, 1, "σ_M [N m]", "Shaft-torque σ_M", source)
         _bogie_sweep_plot(tmp / "dynamic_factor.png", list(vary), speeds, curves, 2, f"d = 1 + {args.k:g}σ_M/M0 [-]",
                           "Dynamic factor d", source)
-    out = args.out
-    write_stdout(f"railstoch sweep: {total} cases of a bogie of {n} wheelsets -> {out}/sweep.csv, "
-                 f"{out}/sigma_M.png, {out}/dynamic_factor.png\n")
+    write_stdout(f"railstoch sweep: {total} cases of a bogie of {n} wheelsets -> {out / 'sweep.csv'}, "
+                 f"{out / 'sigma_M.png'}, {out / 'dynamic_factor.png'}\n")
+    exact_count = int(np.count_nonzero(data["route"] == "lyapunov"))
+    unstable_count = int(np.count_nonzero(data["status"] == "unstable"))
+    inaccurate_count = int(np.count_nonzero(data["status"] == "inaccurate"))
+    ratio = data["unloading_ratio"]
+    unloading = int(np.count_nonzero(np.isfinite(ratio) & (ratio >= 1.0)))
     if exact_count:
-        messages.append(f"{exact_count} of {total} cases were solved by the per-speed exact route "
-                        "(status exact): the batched route's accuracy guard refused them")
+        messages.append(f"{exact_count} of {total} cases were solved by the per-case exact route "
+                        "(route lyapunov): the batched route's accuracy guard refused them")
     if unstable_count:
         messages.append(f"{unstable_count} of {total} cases are not asymptotically stable (status unstable)")
+    if unloading:
+        messages.append(unloading_text(unloading, total))
+    if inaccurate_count:
+        messages.append(f"{inaccurate_count} of {total} cases are solved to less than the accuracy asked "
+                        "by either route (status inaccurate, error_estimate column)")
     emit("sweep", messages)
     return 0
 
