@@ -102,7 +102,8 @@ def test_sweep_over_speed_and_spacing_through_the_batched_route(capsys, tmp_path
     with open(tmp_path / "sw" / "sweep.csv", encoding="utf-8") as fh:
         rows = list(csv.DictReader(fh))
     assert len(rows) == 2 * 2 * 4
-    assert {"bogie.wheelset_spacing [m]", "sigma_M_2 [N m]", "corr_M_1_M_2 [-]", "status"} <= set(rows[0])
+    assert {"bogie.wheelset_spacing [m]", "sigma_M_2 [N m]", "sigma_T_1 [N]", "corr_M_1_M_2 [-]", "status",
+            "route", "error_estimate [-]"} <= set(rows[0])
     assert (tmp_path / "sw" / "sigma_M.png").stat().st_size > 0
     sc = rs.load_scenario(path)
     row = rows[-1]  # spacing 2.6, stiffness 1.2e8, 40 m/s
@@ -111,7 +112,11 @@ def test_sweep_over_speed_and_spacing_through_the_batched_route(capsys, tmp_path
     assert float(row["sigma_M_2 [N m]"]) == ref.std("M_2")[0]  # the same batched solve, written with repr
     assert float(row["corr_M_1_M_2 [-]"]) == pytest.approx(ref.correlation("M_1", "M_2")[0], rel=1e-12)
     assert float(row["sigma_M [N m]"]) == max(float(row["sigma_M_1 [N m]"]), float(row["sigma_M_2 [N m]"]))
-    assert {r["status"] for r in rows} == {"ok"}
+    assert {r["status"] for r in rows} == {"ok"} and {r["route"] for r in rows} == {"batched"}
+    # the CSV is the study result's: the library's sweep gives the same rows
+    lib = rs.sweep(sc, [10.0, 20.0, 30.0, 40.0], {"bogie.wheelset_spacing": [1.8, 2.6], "track.stiffness": [8e7, 1.2e8]},
+                   outputs=("M", "T"))
+    assert [float(r["sigma_M_1 [N m]"]) for r in rows] == lib["sigma_M_1"].tolist()  # repr round-trips
 
 
 @pytest.mark.parametrize("vary, match", [

@@ -92,13 +92,18 @@ def test_the_single_wheelset_analysis_refuses_a_bogie_scenario():
     assert [r.result.speed for r in rs.analyze_bogie(sc, [20.0])] == [20.0]
 
 
-def test_the_study_engine_refuses_a_bogie_scenario():
-    # The same for evaluate and sweep, which compute one wheelset's model.
+def test_the_study_engine_computes_a_bogie_scenarios_wheelsets():
+    # evaluate and sweep must not read a [bogie] scenario as one wheelset (sprung_mass is the
+    # bogie's body share): they give every wheelset's σ from the bogie model with its delays.
     sc = rs.parse_scenario(with_bogie())
-    with pytest.raises(rs.ParameterError, match=r"has a \[bogie\] section: the study engine computes one"):
-        rs.evaluate(sc, {"speed": [20.0]})
-    with pytest.raises(rs.ParameterError, match=r"has a \[bogie\] section: the study engine computes one"):
-        rs.sweep(sc, [20.0])
+    for res in (rs.evaluate(sc, {"speed": [20.0]}), rs.sweep(sc, [20.0])):
+        assert "sigma_M_1" in res.columns and "sigma_M_2" in res.columns
+        ref = rs.covariance(rs.bogie_system(sc, sc.bogie, 20.0, outputs=["M_1", "M_2"]),
+                            delays=rs.bogie_delays(sc.bogie, 20.0))
+        for name in ("M_1", "M_2"):
+            assert res[f"sigma_{name}"][0] == pytest.approx(ref.std(name), rel=1e-8)  # both routes to their 1e-8
+        single = rs.evaluate(sc.replace(bogie=None), {"speed": [20.0]})["sigma_M"][0]
+        assert abs(res["sigma_M"][0] / single - 1) > 1e-3  # not the single-wheelset figure
 
 
 def test_sensitivity_uses_the_scenarios_bogie():
