@@ -17,6 +17,14 @@ A sweep of a Bo bogie (two wheelsets 2.6 m apart, default vehicle) over 1000 spe
 given per speed; every route's σ is compared with (a)'s at those speeds. Goals: (a) at most 1 ms per speed on one core, at least
 100x faster than (c) at the same accuracy. CPU time of the calling thread
 (``time.thread_time``): the batched arrays are small, BLAS runs them on one thread.
+
+**Study.** :func:`railstoch.sweep` of the same bogie scenario (Hertz contact) over 10⁴ cases:
+10 wheelset spacings × 10 secondary stiffnesses (100 parameter sets) × 100 speeds, outputs
+σ_M and σ_T of both wheelsets, against the per-case exact route (:func:`railstoch.bogie_system`
+and :func:`railstoch.covariance` with the case's delays) timed on 40 of the cases, in cases/s;
+the largest relative difference of σ on those cases is printed beside it.
+
+    python benchmarks/bench_bogie.py --study     # the study part only
 """
 
 from __future__ import annotations
@@ -28,6 +36,7 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 os.environ.setdefault("MKL_NUM_THREADS", "1")
 
 import dataclasses  # noqa: E402
+import sys  # noqa: E402
 import time  # noqa: E402
 import warnings  # noqa: E402
 
@@ -69,7 +78,48 @@ def per_speed_quadrature(sc, outputs):
     return np.array(out)
 
 
+def study_benchmark():
+    """Cases/s of a bogie sweep over 10⁴ (parameter set, speed) cases against the per-case exact route."""
+    clock = time.thread_time
+    base = rs.default_scenario()
+    sc = base.replace(track=dataclasses.replace(base.track, contact_stiffness=1.4e9), bogie=BO)
+    speeds = np.linspace(2.0, 100.0, 100)
+    vary = {"bogie.wheelset_spacing": np.linspace(1.8, 3.6, 10), "bogie.secondary_stiffness": np.geomspace(4e5, 4e6, 10)}
+    outputs = ["M_1", "M_2", "T_1", "T_2"]
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        rs.sweep(sc, speeds[:5], {k: v[:2] for k, v in vary.items()}, outputs=("M", "T"))  # warm-up
+        t_fast, res = best_of(lambda: rs.sweep(sc, speeds, vary, outputs=("M", "T")), 3, clock)
+    count = len(res)
+    subset = np.linspace(0, count - 1, 40).astype(int)
+
+    def per_case():
+        out = []
+        for row in subset:
+            case = rs.case_scenario(sc, {name: float(res[name][row]) for name in vary})
+            v = float(res["speed"][row])
+            cov = rs.covariance(rs.bogie_system(case, case.bogie, v, outputs=outputs),
+                                delays=rs.bogie_delays(case.bogie, v))
+            out.append([cov.std(name) for name in outputs])
+        return np.array(out)
+
+    t_exact, exact = best_of(per_case, 1, clock)
+    sigma = np.array([res[f"sigma_{name}"][subset] for name in outputs]).T
+    fast_rate, exact_rate = count / t_fast, subset.size / t_exact
+    routes = {route: int(np.count_nonzero(res["route"] == route)) for route in ("batched", "lyapunov")}
+    print(f"\nbogie sweep, Hertz contact: {count} cases ({len(vary['bogie.wheelset_spacing'])} spacings x "
+          f"{len(vary['bogie.secondary_stiffness'])} secondary stiffnesses x {speeds.size} speeds), outputs "
+          f"{', '.join(outputs)}")
+    print(f"{'route':>22} {'cases/s':>10} {'ratio':>8} {'max|Δσ|/σ':>10}")
+    print(f"{'sweep (batched)':>22} {fast_rate:10.0f} {fast_rate / exact_rate:7.0f}x {np.max(np.abs(sigma / exact - 1)):10.1e}")
+    print(f"{'per-case exact':>22} {exact_rate:10.0f} {1:7.0f}x")
+    print(f"{'':>22} routes of the sweep's cases: {routes}")
+
+
 def main():
+    if "--study" in sys.argv[1:]:
+        study_benchmark()
+        return
     clock = time.thread_time
     base = rs.default_scenario()
     hertz = base.replace(track=dataclasses.replace(base.track, contact_stiffness=1.4e9))
@@ -93,6 +143,7 @@ def main():
         for note in dict.fromkeys(QUAD_NOTES):
             print(f"{'':>8} quadrature, {note}")
         QUAD_NOTES.clear()
+    study_benchmark()
 
 
 if __name__ == "__main__":
