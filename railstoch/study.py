@@ -76,7 +76,11 @@ def evaluate(scenario, cases, *, outputs=("M",), k=3.0, derivative_outputs=(), m
     Parameters
     ----------
     scenario : Scenario
-        The base case; every field not in ``cases`` keeps its value.
+        The base case; every field not in ``cases`` keeps its value. A scenario with a
+        ``[bogie]`` section is evaluated on the bogie's batched route (exact wheelbase
+        delays), its fields ``bogie.wheelset_spacing`` … varied like the others and each
+        output reported per wheelset (``sigma_M_1``, ``sigma_M_2``, …; ``docs/studies.md``,
+        "Bogie scenarios").
     cases : mapping
         ``{field: values}``: ``"speed"`` [m/s] is required, other fields as in
         :func:`study_fields`; arrays of one common length N (scalars broadcast).
@@ -141,6 +145,14 @@ def evaluate(scenario, cases, *, outputs=("M",), k=3.0, derivative_outputs=(), m
     >>> b = evaluate(sc, {"speed": [10.0, 30.0]})
     >>> bool(np.allclose(a["sigma_M"], b["sigma_M"], rtol=1e-9, atol=0))
     True
+
+    A bogie of two wheelsets, its wheelset spacing varied:
+
+    >>> from railstoch import Bogie
+    >>> bo = sc.replace(bogie=Bogie(2, 2.6, 3000.0, 2500.0, 1.2e6, 3.0e4))
+    >>> res = evaluate(bo, {"speed": 20.0, "bogie.wheelset_spacing": [1.8, 2.6]})
+    >>> res["route"].tolist(), res.units["sigma_M_2"]
+    (['batched', 'batched'], 'N m')
     """
     arrays = _as_cases(scenario_argument(scenario), cases, vertical=vertical, drive=drive)
     k = level(k)
