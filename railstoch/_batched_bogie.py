@@ -36,11 +36,12 @@ import dataclasses
 import numpy as np
 import scipy.linalg
 
-from ._errors import AccuracyError, SignalError, StabilityError
+from ._errors import AccuracyError, ParameterError, SignalError, StabilityError
 from ._validate import scenario_argument
 from .covariance import STABILITY_RTOL, covariance, output_index
 from .parameters import check_speed
 from .bogie import Bogie, bogie_delays, bogie_model_matrices, bogie_system
+from .adhesion import speed_dependent
 from .drive import drive_matrices
 from .mechanics import state_matrices
 
@@ -187,6 +188,9 @@ class BogieMatrices:
         av, bv, cv, dv, _ = state_matrices(vdata)
         self.vert_inputs, self.vert_outputs = list(vdata["inputs"]), list(vdata["outputs"])
         if drive is None:
+            if speed_dependent(scenario.adhesion):  # (a scenario file with [bogie] refuses it already)
+                raise ParameterError("an adhesion `law` other than 'constant' and `relaxation_length` [m] are for one "
+                                     "wheelset: the bogie model has the paper's constant creep slope")
             ddata = drive_matrices(*(values[key] for key in DRIVE_KEYS))
             ad, bd, cd, dd, _ = state_matrices(ddata)
             self.drive_outputs = list(ddata["outputs"])

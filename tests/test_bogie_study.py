@@ -178,3 +178,12 @@ def test_many_parameter_sets_in_one_call_are_split_into_batches(default, monkeyp
     split = rs.evaluate(sc, cases)
     np.testing.assert_allclose(split["sigma_M_1"], whole["sigma_M_1"], rtol=1e-13)  # per-set work: rounding only
     assert split["route"].tolist() == whole["route"].tolist()
+
+
+def test_a_speed_dependent_adhesion_is_refused_not_linearised_at_constant_slope(default):
+    # The bogie's drives have the paper's constant creep slope; a scenario file with [bogie] refuses
+    # creep relaxation, and a scenario built in Python gets the same refusal from the study.
+    sc = bogie_scenario(default).replace(adhesion=dataclasses.replace(default.adhesion, relaxation_length=0.5))
+    for call in (lambda: rs.evaluate(sc, {"speed": 20.0}), lambda: rs.bogie_covariances(sc, [20.0])):
+        with pytest.raises(rs.ParameterError, match=r"`relaxation_length` \[m\] are for one wheelset"):
+            call()
