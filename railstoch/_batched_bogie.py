@@ -37,7 +37,7 @@ import numpy as np
 import scipy.linalg
 
 from ._errors import AccuracyError, ParameterError, SignalError, StabilityError
-from ._validate import scenario_argument
+from ._validate import numerical_guard, scenario_argument
 from .covariance import STABILITY_RTOL, covariance, output_index
 from .parameters import check_speed
 from .bogie import Bogie, bogie_delays, bogie_model_matrices, bogie_system
@@ -529,8 +529,11 @@ def case_covariances(mats, speeds, outputs, case_model, *, sets=None, guard_rtol
         max_re = np.max(lam.real, axis=1)
         magnitude = np.max(np.abs(lam), axis=1)
     cov, dvar, estimate, ok = eigen_covariances(lam, vec, lam_error, b, c, delays)
-    if flag_unstable:  # clearly unstable (as the study engine decides): no exact solve
-        unstable = max_re > STABILITY_RTOL * np.maximum(1.0, magnitude)
+    if flag_unstable:
+        # Clearly unstable, beyond the margin of the study engine by more than the eigenvalue's own
+        # error bound: no exact solve. A marginal case goes to the exact route, which decides.
+        with np.errstate(invalid="ignore"):
+            unstable = np.max(lam.real - lam_error, axis=1) > STABILITY_RTOL * np.maximum(1.0, magnitude)
     # Direct white-noise paths: an output with D ≠ 0 is infinite; a derivative with C B ≠ 0 too.
     white = np.any(d != 0, axis=2)
     white_rate = np.any(np.abs(c @ b) > 0, axis=2) | white
@@ -541,8 +544,9 @@ def case_covariances(mats, speeds, outputs, case_model, *, sets=None, guard_rtol
         v = float(speeds[s])
         scenario, bogie = case_model(int(sets[s]))
         try:
-            res = covariance(bogie_system(scenario, bogie, v, drive=mats.drive, outputs=list(outputs)),
-                             delays=bogie_delays(bogie, v))
+            with numerical_guard(f"the bogie model at {v:g} [m/s] by the exact route"):
+                res = covariance(bogie_system(scenario, bogie, v, drive=mats.drive, outputs=list(outputs)),
+                                 delays=bogie_delays(bogie, v))
         except AccuracyError:
             if not ok[s]:
                 if not flag_unstable:
@@ -553,7 +557,7 @@ def case_covariances(mats, speeds, outputs, case_model, *, sets=None, guard_rtol
         except StabilityError:
             if not flag_unstable:
                 raise
-            unstable[s] = True
+            unstable[s] = exact[s] = True  # the exact route decided it
             continue
         cov[s] = res.matrix
         dvar[s] = res.derivative_variance

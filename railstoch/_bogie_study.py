@@ -28,10 +28,11 @@ import control as ct
 import numpy as np
 
 from ._batched_bogie import BogieMatrices, case_covariances
-from ._errors import SignalError
+from ._errors import ParameterError, SignalError
 from .bogie import bogie_matrices
 from ._study_fields import case_scenario, study_fields
 from ._study_result import StudyResult
+from ._validate import numerical_guard
 from .loads import UNLOADING_SIGMAS
 from .quantities import OUTPUT_UNITS
 
@@ -99,14 +100,24 @@ class BogieEngine:
         else:
             values, inverse, sets = np.empty((1, 0)), np.zeros(speeds.size, dtype=np.intp), None
         mats = BogieMatrices(self.scenario, self.bogie, self.drive, sets)
+        finite = np.ones(mats.sets, bool)
+        for m in (mats.av, mats.bv, mats.cv, mats.dv, mats.ad, mats.bd, mats.cd, mats.dd):
+            finite &= np.all(np.isfinite(m), axis=(1, 2))
+        if not finite.all():
+            k = int(np.flatnonzero(~finite)[0])
+            case = ", ".join(f"{name} = {values[k, j]:g} [{self.fields[name]}]" for j, name in enumerate(names))
+            raise ParameterError(f"cannot compute the bogie model of the case {case or 'of the scenario'}: its "
+                                 "matrices overflow the float range; check the values for extreme magnitudes "
+                                 "(a unit mistake?)")
         return case_covariances(mats, speeds, self.signals, self._case_model(names, values), sets=inverse,
                                 flag_unstable=True)
 
     def evaluate(self, arrays, k, margins=False):
         """The :class:`~railstoch.StudyResult` of the cases ``arrays`` (``{field: (S,)}``)."""
         count = len(arrays["speed"])
-        parts = [self._evaluate_block({name: a[start:start + BATCH] for name, a in arrays.items()}, k, margins)
-                 for start in range(0, count, BATCH)] if count else [self._evaluate_block(arrays, k, margins)]
+        with numerical_guard("the bogie study"):  # extreme but finite values (1e300) that no check refuses
+            parts = [self._evaluate_block({name: a[start:start + BATCH] for name, a in arrays.items()}, k, margins)
+                     for start in range(0, count, BATCH)] if count else [self._evaluate_block(arrays, k, margins)]
         return parts[0] if len(parts) == 1 else StudyResult.concatenate(parts)
 
     def _evaluate_block(self, arrays, k, margins):

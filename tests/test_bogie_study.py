@@ -187,3 +187,22 @@ def test_a_speed_dependent_adhesion_is_refused_not_linearised_at_constant_slope(
     for call in (lambda: rs.evaluate(sc, {"speed": 20.0}), lambda: rs.bogie_covariances(sc, [20.0])):
         with pytest.raises(rs.ParameterError, match=r"`relaxation_length` \[m\] are for one wheelset"):
             call()
+
+
+def test_a_marginal_case_is_decided_by_the_exact_route(default):
+    # A body share on the secondary damper alone (s_s → 0) keeps a mode at λ = 0 that the noise
+    # excites and M_1 sees: the batched eigenvalue (0 to rounding) is within its error bound of
+    # the margin, so the exact route decides, and says "marginally stable": not asymptotically stable.
+    sc = bogie_scenario(default, secondary_stiffness=1e-300)
+    res = rs.evaluate(sc, {"speed": [20.0]})
+    assert res["status"].tolist() == ["unstable"] and res["route"].tolist() == ["lyapunov"]
+    with pytest.raises(rs.StabilityError, match="marginally stable"):
+        rs.covariance(rs.bogie_system(sc, sc.bogie, 20.0, outputs=["M_1"]), delays=rs.bogie_delays(sc.bogie, 20.0))
+
+
+def test_an_overflowing_value_gets_one_line_naming_the_case(default):
+    sc = bogie_scenario(default)
+    with pytest.raises(rs.ParameterError, match=r"^cannot compute the bogie model of the case "
+                                                r"bogie.wheelset_spacing = 1e\+300 \[m\]: .*overflow") as info:
+        rs.evaluate(sc, {"speed": [20.0], "bogie.wheelset_spacing": 1e300})
+    assert "\n" not in str(info.value)
