@@ -99,7 +99,8 @@ class BogieEngine:
             sets = {name: values[:, j] for j, name in enumerate(names)}
         else:
             values, inverse, sets = np.empty((1, 0)), np.zeros(speeds.size, dtype=np.intp), None
-        mats = BogieMatrices(self.scenario, self.bogie, self.drive, sets)
+        with np.errstate(over="ignore", invalid="ignore"):  # an overflow is found and named just below
+            mats = BogieMatrices(self.scenario, self.bogie, self.drive, sets)
         finite = np.ones(mats.sets, bool)
         for m in (mats.av, mats.bv, mats.cv, mats.dv, mats.ad, mats.bd, mats.cd, mats.dd):
             finite &= np.all(np.isfinite(m), axis=(1, 2))
