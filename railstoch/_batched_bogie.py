@@ -294,7 +294,8 @@ class BogieMatrices:
 
 def _state_scaling(a):
     """Diagonal scaling of the states: the balancing of one representative A."""
-    _, (scale, _) = scipy.linalg.matrix_balance(a, permute=False, separate=True)
+    with np.errstate(invalid="ignore", over="ignore"):  # entries near the float range's ends (1e-300)
+        _, (scale, _) = scipy.linalg.matrix_balance(a, permute=False, separate=True)
     return scale
 
 

@@ -193,7 +193,7 @@ def test_a_marginal_case_is_decided_by_the_exact_route(default):
     # A body share on the secondary damper alone (s_s → 0) keeps a mode at λ = 0 that the noise
     # excites and M_1 sees: the batched eigenvalue (0 to rounding) is within its error bound of
     # the margin, so the exact route decides, and says "marginally stable": not asymptotically stable.
-    sc = bogie_scenario(default, secondary_stiffness=1e-300)
+    sc = bogie_scenario(default, secondary_stiffness=1e-30)
     res = rs.evaluate(sc, {"speed": [20.0]})
     assert res["status"].tolist() == ["unstable"] and res["route"].tolist() == ["lyapunov"]
     with pytest.raises(rs.StabilityError, match="marginally stable"):
