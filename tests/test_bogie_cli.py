@@ -169,3 +169,14 @@ def test_analyze_warns_of_unloading_once_per_speed(capsys, tmp_path):
     assert status == 0
     [message] = [m for m in json.loads(out)["warnings"] if "unloads" in m]
     assert "at 20, 40 [m/s]" in message
+
+
+def test_sweep_outputs_per_wheelset_and_an_unknown_one(capsys, tmp_path):
+    path = scenario_file(tmp_path, 2)
+    status, out, err = run(capsys, "sweep", path, "--speeds", "20", "--outputs", "F_k,z_f", "--out", tmp_path / "sw")
+    assert status == 0 and err == ""
+    header = (tmp_path / "sw" / "sweep.csv").read_text(encoding="utf-8").splitlines()[0].split(",")
+    assert {"sigma_F_k_1 [N]", "sigma_F_k_2 [N]", "sigma_z_f [m]", "sigma_T_2 [N]"} <= set(header)
+    status, out, err = run(capsys, "sweep", path, "--speeds", "20", "--outputs", "X", "--out", tmp_path / "sw2")
+    assert status == 2 and out == "" and err.count("\n") == 1 and "no output 'X'" in err
+    assert not (tmp_path / "sw2").exists()
