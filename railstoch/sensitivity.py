@@ -48,6 +48,7 @@ import scipy.linalg
 
 from . import adhesion as adhesion_laws
 from . import drive as _drive
+from . import _sensitivity_laws
 from . import vertical as _vertical
 from ._batched import _block, block_statespace
 from ._errors import AccuracyError, ParameterError, SignalError, StabilityError
@@ -286,7 +287,7 @@ def _blocks(blocks, n_blocks, hertz, key=None):
     return found
 
 
-def _system(spec, track, blocks, n_blocks, hertz, outputs, block_key=None):
+def _system(spec, track, blocks, n_blocks, hertz, outputs, block_key=None, parts=None):
     """Batched (A, B, C, D), shape (S, K, …), of the interconnection track → vertical → drive.
 
     ``blocks`` maps the vehicle, track, drive and adhesion parameters to arrays (K,) (the
@@ -294,12 +295,21 @@ def _system(spec, track, blocks, n_blocks, hertz, outputs, block_key=None):
     speeds); ``track`` maps the spectrum parameters and ``speed`` to arrays (S, K). Real
     or complex. States and output rows as :func:`railstoch.track_vehicle_system`
     (displacements relative to the profile).
+
+    ``parts``, if given, is the callable ``parts(blocks, speed)`` that gives the vertical
+    and the drive block in place of :func:`_blocks`, as ``(vertical, drive, (Av, Bv, Cv, Dv),
+    (Ad, Bd, Cd, Dd))``, their matrices of shape (K, …) or, per speed, (S, K, …): a drive
+    whose linearised creep law depends on the speed, a user's block
+    (:mod:`railstoch._sensitivity_laws`).
     """
     n_speeds = np.shape(track["speed"])[0]
     flat = {key: np.ravel(value) for key, value in track.items()}
     At, Bt, Ct, Dt, track_out = _track_filter(spec, flat, flat["speed"], flat["speed"].size)
     At, Bt, Ct, Dt = (x.reshape(n_speeds, n_blocks, *x.shape[1:]) for x in (At, Bt, Ct, Dt))
-    vert, drv, (Av, Bv, Cv, Dv), (Ad, Bd, Cd, Dd) = _blocks(blocks, n_blocks, hertz, block_key)
+    if parts is None:
+        vert, drv, (Av, Bv, Cv, Dv), (Ad, Bd, Cd, Dd) = _blocks(blocks, n_blocks, hertz, block_key)
+    else:
+        vert, drv, (Av, Bv, Cv, Dv), (Ad, Bd, Cd, Dd) = parts(blocks, track["speed"])
     missing = [u for u in vert.inputs if u not in track_out]
     if missing:
         raise SignalError(
@@ -308,7 +318,7 @@ def _system(spec, track, blocks, n_blocks, hertz, outputs, block_key=None):
     sel = [track_out.index(u) for u in vert.inputs]
     Cts, Dts = Ct[..., sel, :], Dt[..., sel, :]
     iT = vert.outputs.index("T")
-    CvT, DvT = Cv[:, iT:iT + 1], Dv[:, iT:iT + 1]
+    CvT, DvT = Cv[..., iT:iT + 1, :], Dv[..., iT:iT + 1, :]
     nt, nv, nd = At.shape[-1], Av.shape[-1], Ad.shape[-1]
     n = nt + nv + nd
     t, vv, d = slice(0, nt), slice(nt, nt + nv), slice(nt + nv, n)
@@ -329,13 +339,13 @@ def _system(spec, track, blocks, n_blocks, hertz, outputs, block_key=None):
     for y in outputs:
         if y in drv.outputs:
             i = drv.outputs.index(y)
-            Dy = Dd[:, i:i + 1]
-            Crows.append(np.concatenate([Dy @ DvT @ Cts, wide(Dy @ CvT), wide(Cd[:, i:i + 1])], axis=-1))
+            Dy = Dd[..., i:i + 1, :]
+            Crows.append(np.concatenate([Dy @ DvT @ Cts, wide(Dy @ CvT), wide(Cd[..., i:i + 1, :])], axis=-1))
             Drows.append(Dy @ DvT @ Dts)
         elif y in vert.outputs:
             i = vert.outputs.index(y)
-            Crows.append(np.concatenate([Dv[:, i:i + 1] @ Cts, wide(Cv[:, i:i + 1]), zeros(nd)], axis=-1))
-            Drows.append(Dv[:, i:i + 1] @ Dts)
+            Crows.append(np.concatenate([Dv[..., i:i + 1, :] @ Cts, wide(Cv[..., i:i + 1, :]), zeros(nd)], axis=-1))
+            Drows.append(Dv[..., i:i + 1, :] @ Dts)
         else:
             i = track_out.index(y)
             Crows.append(np.concatenate([Ct[..., i:i + 1, :], zeros(nv), zeros(nd)], axis=-1))
@@ -511,6 +521,7 @@ class SensitivityResult:
     dynamic_factor: np.ndarray | None
     d_dynamic_factor: np.ndarray | None
     elasticity_dynamic_factor: np.ndarray | None
+    derivatives: dict | None = None
 
     def ranked(self, index, output=None, *, of="sigma"):
         """``[(parameter, elasticity), …]`` at speed number ``index``, largest magnitude first.
@@ -591,7 +602,7 @@ def _outputs(outputs):
 
 
 @guarded("the sensitivities of the scenario")
-def sensitivity(scenario, speeds=None, outputs=None, *, k=3.0, bogie=None):
+def sensitivity(scenario, speeds=None, outputs=None, *, k=3.0, bogie=None, vertical=None, drive=None):
     r"""Exact sensitivities of σ of each output and of the dynamic factor to every parameter.
 
     At each speed one Schur form of the system matrix serves two Lyapunov solves, the
@@ -653,15 +664,20 @@ def sensitivity(scenario, speeds=None, outputs=None, *, k=3.0, bogie=None):
     184.17
     """
     scenario = instance("scenario", scenario, Scenario, "a Scenario")
-    if adhesion_laws.speed_dependent(scenario.adhesion):
-        raise ParameterError(
-            f"sensitivity differentiates the paper's constant creep law without relaxation; this scenario has "
-            f"adhesion.law = {adhesion_laws.law_name(scenario.adhesion)!r}, relaxation_length = "
-            f"{scenario.adhesion.relaxation_length!r} [m], whose per-speed linearisation is not differentiated")
     if bogie is None:  # the scenario's own [bogie] section, if it has one
         bogie = getattr(scenario, "bogie", None)
-    if bogie is None:
+    parts = None  # the blocks the plain batched build cannot form: a law's drive, a user's block
+    if vertical is not None or drive is not None:
+        if bogie is not None:
+            raise ParameterError("sensitivity takes a user's `vertical` or `drive` block or a `bogie`, not both")
+        parts = _sensitivity_laws.Parts(scenario, scenario.track.contact_stiffness is not None, vertical, drive)
+        outputs = parts.outputs(outputs)
+    elif bogie is None and adhesion_laws.speed_dependent(scenario.adhesion):
+        parts = _sensitivity_laws.Parts(scenario, scenario.track.contact_stiffness is not None)
+    if bogie is None and parts is None:
         outputs = _outputs(("M",) if outputs is None else outputs)
+    elif bogie is None:
+        outputs = parts.outputs(outputs)
     else:
         outputs = ("M_1",) if outputs is None else tuple([outputs] if isinstance(outputs, str) else outputs)
     k = level(k)
@@ -678,6 +694,8 @@ def sensitivity(scenario, speeds=None, outputs=None, *, k=3.0, bogie=None):
         return _bogie_sensitivity(scenario, bogie, speeds, outputs, k)
     spec = _factored(scenario.irregularity)
     table = _parameter_table(scenario, spec)
+    if parts is not None:
+        table = parts.table(table)
     names = (*table, "speed")
     units = tuple(unit for _, unit in table.values()) + ("m/s",)
     base = np.array([value for value, _ in table.values()])
@@ -688,8 +706,9 @@ def sensitivity(scenario, speeds=None, outputs=None, *, k=3.0, bogie=None):
     sigma = {y: np.zeros(S) for y in outputs}
     for start in range(0, S, CHUNK):
         v = speeds[start:start + CHUNK]
-        _chunk(scenario, spec, names, base, v, hertz, outputs, sigma, d_sigma, start)
-    return _result(scenario, speeds, names, units, base, outputs, sigma, d_sigma, k)
+        _chunk(scenario, spec, names, base, v, hertz, outputs, sigma, d_sigma, start, parts)
+    result = _result(scenario, speeds, names, units, base, outputs, sigma, d_sigma, k)
+    return result if parts is None else dataclasses.replace(result, derivatives=parts.derivatives())
 
 
 def _result(scenario, speeds, names, units, base, outputs, sigma, d_sigma, k):
@@ -721,11 +740,12 @@ def _steps(base):
     return COMPLEX_STEP * np.where(base != 0, np.abs(base), 1.0)
 
 
-def _chunk(scenario, spec, names, base, v, hertz, outputs, sigma, d_sigma, start):
+def _chunk(scenario, spec, names, base, v, hertz, outputs, sigma, d_sigma, start, parts=None):
     """Fill ``sigma`` and ``d_sigma`` for the speeds ``v`` (rows ``start``…).
 
     Case 0 is the nominal model, case 1 + j the model with parameter j moved by a
     complex step: one batched build gives the matrices and all their derivatives.
+    ``parts`` as in :func:`_system`.
     """
     S, n_par = v.size, len(names)
     K = n_par + 1
@@ -747,7 +767,7 @@ def _chunk(scenario, spec, names, base, v, hertz, outputs, sigma, d_sigma, start
     speed = np.repeat(v[:, None], K, axis=1).astype(complex)
     speed[:, -1] += 1j * COMPLEX_STEP * v
     track["speed"] = speed
-    Ac, Bc, Cc, Dc = _system(spec, track, blocks, K, hertz, outputs, block_key)
+    Ac, Bc, Cc, Dc = _system(spec, track, blocks, K, hertz, outputs, block_key, parts)
     A, B, C, D = Ac[:, 0].real, Bc[:, 0].real, Cc[:, 0].real, Dc[:, 0].real
     h = np.empty((S, n_par))
     h[:, :-1] = steps
