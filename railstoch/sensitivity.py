@@ -498,6 +498,10 @@ class SensitivityResult:
     dynamic_factor, d_dynamic_factor, elasticity_dynamic_factor : ndarray or None
         :math:`d = 1 + k\sigma_M/M_0` (S,), :math:`\partial d/\partial\theta` (S, P) and
         :math:`(\theta/d)\,\partial d/\partial\theta` (S, P); ``None`` without ``M``.
+    derivatives : dict or None
+        ``{"track", "vertical", "drive": how its matrix derivatives were formed}`` where a
+        creep law, relaxation or a user's block is differentiated (``None`` otherwise: complex
+        step throughout).
 
     Examples
     --------
@@ -616,8 +620,10 @@ def sensitivity(scenario, speeds=None, outputs=None, *, k=3.0, bogie=None, verti
     Parameters
     ----------
     scenario : Scenario
-        The built-in model (rigid or Hertz contact); the bogie and replacement blocks
-        are not covered.
+        The built-in model (rigid or Hertz contact), with any creep law (``"kalker"``,
+        ``"polach"`` and its presets: the law's parameters are parameters too, its
+        linearisation at the operating point of each speed is differentiated through the
+        implicit function) and creep relaxation (``relaxation_length``).
     speeds : sequence of float, optional
         Running speeds [m/s]; the scenario's own by default. Any number: the matrices
         are built batched, about ten thousand speeds in a few seconds.
@@ -635,6 +641,14 @@ def sensitivity(scenario, speeds=None, outputs=None, *, k=3.0, bogie=None, verti
         delayed cross terms. Its builder is not complex-step ready: the matrix
         derivatives are central differences (relative accuracy ~1e-9 instead of ~1e-15),
         one speed at a time.
+    vertical, drive : BlockModel or control.StateSpace, optional
+        A user's block in place of the built-in one, as in :func:`~railstoch.evaluate`:
+        a :class:`~railstoch.BlockModel`'s parameters given by numbers are parameters
+        ``"drive.<name>"`` (``"vertical.<name>"``) and replace the scenario's fields of the
+        block it stands for; those that follow a field or the speed add to that field's
+        derivative. Its matrices are differentiated by complex step if its function is
+        complex-analytic, else by central differences (``result.derivatives`` says which).
+        A fixed ``StateSpace`` has no parameters of its own.
 
     Returns
     -------
@@ -672,7 +686,12 @@ def sensitivity(scenario, speeds=None, outputs=None, *, k=3.0, bogie=None, verti
             raise ParameterError("sensitivity takes a user's `vertical` or `drive` block or a `bogie`, not both")
         parts = _sensitivity_laws.Parts(scenario, scenario.track.contact_stiffness is not None, vertical, drive)
         outputs = parts.outputs(outputs)
-    elif bogie is None and adhesion_laws.speed_dependent(scenario.adhesion):
+    elif adhesion_laws.speed_dependent(scenario.adhesion):
+        if bogie is not None:
+            raise ParameterError(
+                f"sensitivity of a bogie takes the paper's constant creep law without relaxation; this scenario has "
+                f"adhesion.law = {adhesion_laws.law_name(scenario.adhesion)!r}, relaxation_length = "
+                f"{scenario.adhesion.relaxation_length!r} [m]")
         parts = _sensitivity_laws.Parts(scenario, scenario.track.contact_stiffness is not None)
     if bogie is None and parts is None:
         outputs = _outputs(("M",) if outputs is None else outputs)

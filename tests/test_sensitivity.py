@@ -518,15 +518,3 @@ def test_bogie_json_names_and_ranking():
     entry = row["sensitivity"]["bogie.frame_mass"]
     assert {"d_sigma_M_2", "d_sigma_T_1", "elasticity_T_1"} <= set(entry)
     assert res.ranked(0)[0] == res.ranked(0, "M_2")[0]
-
-
-@pytest.mark.parametrize("changes", [dict(law="kalker", creep_stiffness=3.6e7), dict(relaxation_length=0.1)])
-def test_a_speed_dependent_creep_law_is_refused_in_one_line(changes):
-    # The per-speed linearisation of a law (or the lag L/v) is not differentiated: refusing is the
-    # only honest answer (ignoring the lag would give the constant law's σ, 102.70 for 102.76 N m).
-    sc = default_scenario()
-    sc = sc.replace(adhesion=dataclasses.replace(sc.adhesion, **changes))
-    with pytest.raises(ParameterError, match="constant creep law without relaxation") as info:
-        sensitivity(sc, [20.0])
-    assert "\n" not in str(info.value)
-    assert analyze(sc, [20.0])[0].sigma_M > 0  # the scenario itself is valid
