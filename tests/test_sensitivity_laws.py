@@ -492,3 +492,44 @@ def test_cli_sensitivity_of_a_scenario_file_with_a_creep_law(capsys, tmp_path, l
     status = main(["sensitivity", str(path), "--speeds", "30", "--top", "4"])
     out, err = capsys.readouterr()
     assert status == 0 and "adhesion." in out
+
+
+def kalker_drive(th, thk, s_c, kc, gamma, mu0, t0, kx, r, v):
+    """The built-in drive under Kalker's law written as a user's block that follows the speed:
+    slope k_x/v, load sensitivity μ0 (railstoch.adhesion.linearisation)."""
+    return drive_matrices(th, thk, s_c, kc, gamma, mu0, t0, 0.0, r, slope=kx / v, sensitivity=mu0)
+
+
+def _kalker_drive_real(th, thk, s_c, kc, gamma, mu0, t0, kx, r, v):
+    """The same, not complex-analytic (|v|): central differences, per speed."""
+    return kalker_drive(th, thk, s_c, kc, gamma, mu0, t0, kx, r, np.abs(v))
+
+
+@pytest.mark.parametrize("function, how, atol", [
+    # The same arithmetic but for the order of a few operations: rounding, 1e-11.
+    (kalker_drive, "complex step", 1e-11),
+    # Central differences of the matrices, ~ε^(2/3) ≈ 4e-11 of their scale (measured 3e-11 in the
+    # elasticities): 1e-9.
+    (_kalker_drive_real, "central differences", 1e-9)])
+def test_a_users_block_that_follows_the_speed_gives_the_built_in_kalker_numbers(function, how, atol):
+    # The same equations as the built-in Kalker drive, formed per speed from the block's "speed"
+    # parameter: σ, and the elasticity of each parameter in its own name, as the built-in law's.
+    sc = kalker()
+    d = sc.drive
+    block = rs.BlockModel(function, {
+        "th": d.motor_inertia, "thk": d.wheelset_inertia, "s_c": d.shaft_stiffness, "kc": d.shaft_damping,
+        "gamma": d.motor_torque_slope, "mu0": "adhesion.adhesion_coefficient", "t0": "adhesion.static_wheel_load",
+        "kx": 3.6e7, "r": "vehicle.wheel_radius", "v": "speed"}, units={"kx": "N"}, name="kalker")
+    speeds = [10.0, 40.0]
+    res = sensitivity(rs.default_scenario(), speeds, drive=block)
+    ref = sensitivity(sc, speeds)
+    assert res.derivatives["drive"].startswith(how)
+    # The same model function on the same numbers, apart from the order of a few operations: 1e-12.
+    np.testing.assert_allclose(res.sigma["M"], ref.sigma["M"], rtol=1e-12)
+    pairs = {"drive.th": "drive.motor_inertia", "drive.s_c": "drive.shaft_stiffness", "drive.kx":
+             "adhesion.creep_stiffness", "adhesion.adhesion_coefficient": "adhesion.adhesion_coefficient",
+             "vehicle.wheel_radius": "vehicle.wheel_radius", "speed": "speed", "track.stiffness": "track.stiffness"}
+    for mine, theirs in pairs.items():
+        np.testing.assert_allclose(res.elasticity["M"][:, res.parameters.index(mine)],
+                                   ref.elasticity["M"][:, ref.parameters.index(theirs)], rtol=0, atol=atol,
+                                   err_msg=mine)
