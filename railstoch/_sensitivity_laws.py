@@ -325,18 +325,39 @@ class UserBlock:
 
 
 def _agrees(data, reference):
-    """Whether the complex-step matrices' imaginary parts match the central differences'."""
+    """Whether the complex-step matrices match the central differences': their imaginary parts
+    (the derivatives) to :data:`ANALYTIC_CHECK`, their real parts (the nominal matrices, which the
+    complex step leaves exact to O(h²)) to rounding, each relative to the matrix's scale per case."""
     for key in MATRICES:
-        a, b = np.imag(data[key]), np.imag(reference[key])
-        scale = np.max(np.abs(b), axis=(-2, -1), keepdims=True)
-        if np.any(np.abs(a - b) > ANALYTIC_CHECK * scale + 1e-300):
-            return False
-        if not np.allclose(np.real(data[key]), np.real(reference[key]), rtol=1e-12, atol=0):
-            return False
+        a, b = np.asarray(data[key]), np.asarray(reference[key])
+        for part, tol in ((np.imag, ANALYTIC_CHECK), (np.real, 1e-12)):
+            x, y = part(a), part(b)
+            scale = np.max(np.abs(y), axis=(-2, -1), keepdims=True)
+            if not np.all(np.abs(x - y) <= tol * scale):
+                return False
     return True
 
 
 # -- the parts of the cascade --------------------------------------------------------------------------
+
+
+def parts_for(scenario, bogie=None, vertical=None, drive=None):
+    """The :class:`Parts` of a scenario and the user's blocks, or ``None`` where the plain batched
+    build of :func:`railstoch.sensitivity` forms the model (the paper's law, no relaxation, the
+    built-in blocks); a one-line ParameterError for what is not covered with a bogie."""
+    hertz = scenario.track.contact_stiffness is not None
+    if vertical is not None or drive is not None:
+        if bogie is not None:
+            raise ParameterError("sensitivity takes a user's `vertical` or `drive` block or a `bogie`, not both")
+        return Parts(scenario, hertz, vertical, drive)
+    if not adhesion_laws.speed_dependent(scenario.adhesion):
+        return None
+    if bogie is not None:
+        raise ParameterError(
+            f"sensitivity of a bogie takes the paper's constant creep law without relaxation; this scenario has "
+            f"adhesion.law = {adhesion_laws.law_name(scenario.adhesion)!r}, relaxation_length = "
+            f"{scenario.adhesion.relaxation_length!r} [m]")
+    return Parts(scenario, hertz)
 
 
 class Parts:

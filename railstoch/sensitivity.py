@@ -31,7 +31,8 @@ nearly equal numbers is formed. All parameters are perturbed in one batched call
 For a bogie (``sensitivity(..., bogie=…)``) the delayed cross terms of the covariance are
 differentiated too, through their own adjoints and the adjoint of the Fréchet derivative
 of the delayed transition; its matrices come from central differences.
-The derivation with units is in ``docs/sensitivity.md``.
+A speed-dependent creep law, creep relaxation and a user's block are differentiated through
+:mod:`railstoch._sensitivity_laws`. The derivation with units is in ``docs/sensitivity.md``.
 """
 
 from __future__ import annotations
@@ -46,7 +47,6 @@ import warnings
 import numpy as np
 import scipy.linalg
 
-from . import adhesion as adhesion_laws
 from . import drive as _drive
 from . import _sensitivity_laws
 from . import vertical as _vertical
@@ -680,23 +680,11 @@ def sensitivity(scenario, speeds=None, outputs=None, *, k=3.0, bogie=None, verti
     scenario = instance("scenario", scenario, Scenario, "a Scenario")
     if bogie is None:  # the scenario's own [bogie] section, if it has one
         bogie = getattr(scenario, "bogie", None)
-    parts = None  # the blocks the plain batched build cannot form: a law's drive, a user's block
-    if vertical is not None or drive is not None:
-        if bogie is not None:
-            raise ParameterError("sensitivity takes a user's `vertical` or `drive` block or a `bogie`, not both")
-        parts = _sensitivity_laws.Parts(scenario, scenario.track.contact_stiffness is not None, vertical, drive)
+    parts = _sensitivity_laws.parts_for(scenario, bogie, vertical, drive)  # a law's drive, a user's block
+    if parts is not None:
         outputs = parts.outputs(outputs)
-    elif adhesion_laws.speed_dependent(scenario.adhesion):
-        if bogie is not None:
-            raise ParameterError(
-                f"sensitivity of a bogie takes the paper's constant creep law without relaxation; this scenario has "
-                f"adhesion.law = {adhesion_laws.law_name(scenario.adhesion)!r}, relaxation_length = "
-                f"{scenario.adhesion.relaxation_length!r} [m]")
-        parts = _sensitivity_laws.Parts(scenario, scenario.track.contact_stiffness is not None)
-    if bogie is None and parts is None:
-        outputs = _outputs(("M",) if outputs is None else outputs)
     elif bogie is None:
-        outputs = parts.outputs(outputs)
+        outputs = _outputs(("M",) if outputs is None else outputs)
     else:
         outputs = ("M_1",) if outputs is None else tuple([outputs] if isinstance(outputs, str) else outputs)
     k = level(k)

@@ -4,8 +4,6 @@ step of σ through a Kronecker Lyapunov solve with an independently solved opera
 against physics."""
 
 import dataclasses
-import math
-import warnings
 
 import control as ct
 import numpy as np
