@@ -218,16 +218,28 @@ def _newton_drive(adhesion, values, speed):
     return type("Signals", (), {"inputs": data["inputs"], "outputs": data["outputs"]}), (a, b, c, d)
 
 
-def _sigma_complex(sc, speed, name, step):
-    values = {key: complex(v) for key, (v, _) in sensitivity_parameters(sc).items()}
+def _sigma_complex(sc, speed, name, step, drive=None):
+    """σ with parameter ``name`` moved by i·step (the drive by complex Newton, or a user's ``drive``
+    block through its complex-analytic function)."""
+    hertz = sc.track.contact_stiffness is not None
+    table = sensitivity_parameters(sc)
+    if drive is not None:
+        table = sl.Parts(sc, hertz, drive=drive).table(table)
+    values = {key: complex(v) for key, (v, _) in table.items()}
     values["speed"] = complex(speed)
     values[name] += 1j * step
-    hertz = sc.track.contact_stiffness is not None
     track = {k: np.array([[v]]) for k, v in values.items() if k.startswith("irregularity.") or k == "speed"}
     blocks = {k: np.array([v]) for k, v in values.items() if k not in track}
 
     def parts(blocks, speed_):
         vert, vmat = sl._builtin_vertical(blocks, 1, hertz)
+        if drive is not None:
+            columns = {key: values["speed"] if col == "speed" else values[col]
+                       for key, col in sl.UserBlock("drive", drive).columns.items()}
+            data = drive.matrices({key: np.array([v]) for key, v in columns.items()})
+            a, b, c, d, _ = state_matrices(data)
+            signals = type("Signals", (), {"inputs": data["inputs"], "outputs": data["outputs"]})
+            return vert, signals, vmat, (a, b, c, d)
         drv, dmat = _newton_drive(sc.adhesion, {k: v for k, v in values.items() if k in sl.DRIVE_KEYS
                                                 or k.startswith("adhesion.")}, speed_[0])
         return vert, drv, vmat, dmat
@@ -252,6 +264,18 @@ def test_every_derivative_matches_complex_step(make, speed):
         # Elasticity units: both routes round at ε times the condition of the Lyapunov operator
         # (~1e4 here, more with the relaxation's fast pole) relative to σ; 1e-10 leaves a margin.
         assert abs(value * (res.d_sigma["M"][0, j] - cs) / sigma) <= 1e-10, name
+
+
+def test_a_users_drive_matches_complex_step():
+    # The geared drive's function is complex-analytic: σ(θ + ih) through it and a Kronecker solve.
+    sc = rs.default_scenario()
+    res = sensitivity(sc, [20.0], drive=GEARED)
+    sigma = res.sigma["M"][0]
+    for j, name in enumerate(res.parameters):
+        value = float(res.values[0, j])
+        step = 1e-20 * (abs(value) or 1.0)
+        cs = _sigma_complex(sc, 20.0, name, step, drive=GEARED).imag / step
+        assert abs(value * (res.d_sigma["M"][0, j] - cs) / sigma) <= 1e-10, name  # as above
 
 
 # -- physics ------------------------------------------------------------------------------------------------
