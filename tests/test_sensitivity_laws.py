@@ -514,6 +514,7 @@ def test_cli_sensitivity_of_a_scenario_file_with_a_creep_law(capsys, tmp_path, l
     status = main(["sensitivity", str(path), "--speeds", "30", "--top", "4"])
     out, err = capsys.readouterr()
     assert status == 0 and "adhesion." in out
+    assert f"creep law {law!r}" in out.splitlines()[0]  # the header names the law that was differentiated
 
 
 def kalker_drive(th, thk, s_c, kc, gamma, mu0, t0, kx, r, v):

@@ -46,6 +46,7 @@ def format_table(scenario, result, top=None):
     """The ranked elasticities at each speed as a readable text table with units."""
     lines = [f"railstoch sensitivity of {scenario.source}: spectrum {scenario.irregularity.name}, "
              f"{'rigid' if scenario.track.contact_stiffness is None else 'Hertz'} contact, "
+             f"{_law(scenario.adhesion)}"
              f"M0 = {result.mean_shaft_torque:.6g} [N m], d = 1 + kσ_M/M0 with k = {result.k:g}; "
              "elasticity e = (θ/σ_M) ∂σ_M/∂θ [-]: a 1 % increase of θ changes σ_M by about e %"]
     y = result.outputs[0]  # M, or M_1 of a bogie (its leading wheelset)
@@ -60,6 +61,18 @@ def format_table(scenario, result, top=None):
             lines.append(f"{name:<32} {result.values[s, j]:12.5g} {'[' + result.units[j] + ']':<24} "
                          f"{result.d_sigma[y][s, j]:12.5g} {_fixed(e)} {_fixed(result.elasticity_dynamic_factor[s, j])}")
     return "\n".join(lines)
+
+
+def _law(adhesion):
+    """The creep law of the header where it is not the paper's constant one without relaxation:
+    its name, preset and relaxation length, linearised per speed ("" for the paper's)."""
+    law = adhesion.law or "constant"
+    if law == "constant" and adhesion.relaxation_length is None:
+        return ""
+    text = f"creep law {law!r}" + (f" (preset {adhesion.preset!r})" if adhesion.preset else "")
+    if adhesion.relaxation_length is not None:
+        text += f" with relaxation length {adhesion.relaxation_length:g} [m]"
+    return text + " linearised at each speed, "
 
 
 #: Most speeds drawn side by side in the tornado figure [-]; more are thinned evenly.
