@@ -17,6 +17,8 @@
 (c) The same for Hertz contact (11 states).
 (d) A bogie of two wheelsets with exact delays (``sensitivity(..., bogie=…)``) against one
     covariance solve with delays.
+(e) Polach's law (dry preset) with creep relaxation, linearised at each speed: one speed against
+    one covariance solve and against the paper's law in the same run, and 10⁴ speeds.
 
 CPU time of this thread (``time.thread_time``): the matrices are small, BLAS runs them
 on the calling thread, and a shared machine disturbs thread time far less than wall time.
@@ -159,6 +161,32 @@ def bench_bogie(repeat):
           f"(the {2 * n_par} builds of the matrices' central differences dominate)")
 
 
+def bench_polach(repeat, n_speeds):
+    clock = time.thread_time
+    paper = rs.default_scenario()
+    sc = paper.replace(adhesion=dataclasses.replace(paper.adhesion, law="polach", preset="polach_dry",
+                                                    creep_stiffness=3.6e7, relaxation_length=0.05))
+    speed = 30.0
+    system = rs.track_vehicle_system(sc, speed)
+    t_cov, cov = best_of(lambda: rs.covariance(system, ["M"]), repeat, clock)
+    t_build, _ = best_of(lambda: rs.covariance(rs.track_vehicle_system(sc, speed), ["M"]), repeat, clock)
+    t_sens, res = best_of(lambda: rs.sensitivity(sc, [speed]), repeat, clock)
+    t_paper, _ = best_of(lambda: rs.sensitivity(paper, [speed]), repeat, clock)
+    t_w0, _ = best_of(lambda: rs.operating_point(sc.adhesion, speed), repeat, clock)
+    print(f"(e) Polach's law (dry preset), relaxation length 0.05 m: all {len(res.parameters)} sensitivities at "
+          f"{speed:g} m/s, σ_M = {res.sigma['M'][0]:.6g} N m (covariance: {cov.std('M'):.6g})")
+    print(f"    sensitivity()                         {t_sens * 1e3:8.3f} ms   (the paper's law: {t_paper * 1e3:.3f} ms;"
+          f" of it the operating point {t_w0 * 1e3:.3f} ms)")
+    print(f"    covariance() of a built system        {t_cov * 1e3:8.3f} ms   ratio {t_sens / t_cov:6.2f}x")
+    print(f"    build + covariance (analyze)          {t_build * 1e3:8.3f} ms   ratio {t_sens / t_build:6.2f}x")
+    speeds = np.linspace(5.0, 90.0, n_speeds)
+    t_all, many = best_of(lambda: rs.sensitivity(sc, speeds), 1, clock)
+    t_batched, ref = best_of(lambda: rs.analyze(sc, speeds, method="batched"), 1, clock)
+    dev = np.max(np.abs(many.sigma["M"] / np.array([r.sigma_M for r in ref]) - 1))
+    print(f"    {n_speeds} speeds in one call               {t_all:8.3f} s   σ_M alone, batched engine "
+          f"{t_batched:.3f} s, ratio {t_all / t_batched:.1f}x (σ_M agrees to {dev:.1e})")
+
+
 def main():
     parser = argparse.ArgumentParser()
     parser.add_argument("--quick", action="store_true")
@@ -172,6 +200,7 @@ def main():
     bench_many_speeds(sc, "rigid contact", n_speeds, 1 if not args.quick else 2)
     bench_many_speeds(hertz, "Hertz contact", n_speeds, 1 if not args.quick else 2, "(c)")
     bench_bogie(repeat)
+    bench_polach(repeat, n_speeds)
 
 
 if __name__ == "__main__":
