@@ -676,6 +676,17 @@ def sensitivity(scenario, speeds=None, outputs=None, *, k=3.0, bogie=None, verti
     [0.0, 0.0]
     >>> round(float(res.sigma["M"][1]), 2)  # as analyze()
     184.17
+
+    Under Kalker's law the slope k_x/v does not depend on μ0 either (σ_M ∝ μ0 again); the
+    creep stiffness k_x is a parameter, the paper's β enters nothing:
+
+    >>> import dataclasses
+    >>> sc = default_scenario()
+    >>> kalker = sc.replace(adhesion=dataclasses.replace(sc.adhesion, law="kalker", creep_stiffness=3.6e7))
+    >>> res = sensitivity(kalker, [20.0])
+    >>> e = dict(res.ranked(0))
+    >>> round(e["adhesion.adhesion_coefficient"], 9), e["adhesion.creep_slope"]
+    (1.0, 0.0)
     """
     scenario = instance("scenario", scenario, Scenario, "a Scenario")
     if bogie is None:  # the scenario's own [bogie] section, if it has one
