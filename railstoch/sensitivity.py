@@ -31,7 +31,8 @@ nearly equal numbers is formed. All parameters are perturbed in one batched call
 For a bogie (``sensitivity(..., bogie=…)``) the delayed cross terms of the covariance are
 differentiated too, through their own adjoints and the adjoint of the Fréchet derivative
 of the delayed transition; its matrices come from central differences.
-The derivation with units is in ``docs/sensitivity.md``.
+A speed-dependent creep law, creep relaxation and a user's block are differentiated through
+:mod:`railstoch._sensitivity_laws`. The derivation with units is in ``docs/sensitivity.md``.
 """
 
 from __future__ import annotations
@@ -46,8 +47,8 @@ import warnings
 import numpy as np
 import scipy.linalg
 
-from . import adhesion as adhesion_laws
 from . import drive as _drive
+from . import _sensitivity_laws
 from . import vertical as _vertical
 from ._batched import _block, block_statespace
 from ._errors import AccuracyError, ParameterError, SignalError, StabilityError
@@ -286,7 +287,7 @@ def _blocks(blocks, n_blocks, hertz, key=None):
     return found
 
 
-def _system(spec, track, blocks, n_blocks, hertz, outputs, block_key=None):
+def _system(spec, track, blocks, n_blocks, hertz, outputs, block_key=None, parts=None):
     """Batched (A, B, C, D), shape (S, K, …), of the interconnection track → vertical → drive.
 
     ``blocks`` maps the vehicle, track, drive and adhesion parameters to arrays (K,) (the
@@ -294,12 +295,21 @@ def _system(spec, track, blocks, n_blocks, hertz, outputs, block_key=None):
     speeds); ``track`` maps the spectrum parameters and ``speed`` to arrays (S, K). Real
     or complex. States and output rows as :func:`railstoch.track_vehicle_system`
     (displacements relative to the profile).
+
+    ``parts``, if given, is the callable ``parts(blocks, speed)`` that gives the vertical
+    and the drive block in place of :func:`_blocks`, as ``(vertical, drive, (Av, Bv, Cv, Dv),
+    (Ad, Bd, Cd, Dd))``, their matrices of shape (K, …) or, per speed, (S, K, …): a drive
+    whose linearised creep law depends on the speed, a user's block
+    (:mod:`railstoch._sensitivity_laws`).
     """
     n_speeds = np.shape(track["speed"])[0]
     flat = {key: np.ravel(value) for key, value in track.items()}
     At, Bt, Ct, Dt, track_out = _track_filter(spec, flat, flat["speed"], flat["speed"].size)
     At, Bt, Ct, Dt = (x.reshape(n_speeds, n_blocks, *x.shape[1:]) for x in (At, Bt, Ct, Dt))
-    vert, drv, (Av, Bv, Cv, Dv), (Ad, Bd, Cd, Dd) = _blocks(blocks, n_blocks, hertz, block_key)
+    if parts is None:
+        vert, drv, (Av, Bv, Cv, Dv), (Ad, Bd, Cd, Dd) = _blocks(blocks, n_blocks, hertz, block_key)
+    else:
+        vert, drv, (Av, Bv, Cv, Dv), (Ad, Bd, Cd, Dd) = parts(blocks, track["speed"])
     missing = [u for u in vert.inputs if u not in track_out]
     if missing:
         raise SignalError(
@@ -308,7 +318,7 @@ def _system(spec, track, blocks, n_blocks, hertz, outputs, block_key=None):
     sel = [track_out.index(u) for u in vert.inputs]
     Cts, Dts = Ct[..., sel, :], Dt[..., sel, :]
     iT = vert.outputs.index("T")
-    CvT, DvT = Cv[:, iT:iT + 1], Dv[:, iT:iT + 1]
+    CvT, DvT = Cv[..., iT:iT + 1, :], Dv[..., iT:iT + 1, :]
     nt, nv, nd = At.shape[-1], Av.shape[-1], Ad.shape[-1]
     n = nt + nv + nd
     t, vv, d = slice(0, nt), slice(nt, nt + nv), slice(nt + nv, n)
@@ -329,13 +339,13 @@ def _system(spec, track, blocks, n_blocks, hertz, outputs, block_key=None):
     for y in outputs:
         if y in drv.outputs:
             i = drv.outputs.index(y)
-            Dy = Dd[:, i:i + 1]
-            Crows.append(np.concatenate([Dy @ DvT @ Cts, wide(Dy @ CvT), wide(Cd[:, i:i + 1])], axis=-1))
+            Dy = Dd[..., i:i + 1, :]
+            Crows.append(np.concatenate([Dy @ DvT @ Cts, wide(Dy @ CvT), wide(Cd[..., i:i + 1, :])], axis=-1))
             Drows.append(Dy @ DvT @ Dts)
         elif y in vert.outputs:
             i = vert.outputs.index(y)
-            Crows.append(np.concatenate([Dv[:, i:i + 1] @ Cts, wide(Cv[:, i:i + 1]), zeros(nd)], axis=-1))
-            Drows.append(Dv[:, i:i + 1] @ Dts)
+            Crows.append(np.concatenate([Dv[..., i:i + 1, :] @ Cts, wide(Cv[..., i:i + 1, :]), zeros(nd)], axis=-1))
+            Drows.append(Dv[..., i:i + 1, :] @ Dts)
         else:
             i = track_out.index(y)
             Crows.append(np.concatenate([Ct[..., i:i + 1, :], zeros(nv), zeros(nd)], axis=-1))
@@ -488,6 +498,10 @@ class SensitivityResult:
     dynamic_factor, d_dynamic_factor, elasticity_dynamic_factor : ndarray or None
         :math:`d = 1 + k\sigma_M/M_0` (S,), :math:`\partial d/\partial\theta` (S, P) and
         :math:`(\theta/d)\,\partial d/\partial\theta` (S, P); ``None`` without ``M``.
+    derivatives : dict or None
+        ``{"track", "vertical", "drive": how its matrix derivatives were formed}`` where a
+        creep law, relaxation or a user's block is differentiated (``None`` otherwise: complex
+        step throughout).
 
     Examples
     --------
@@ -511,6 +525,7 @@ class SensitivityResult:
     dynamic_factor: np.ndarray | None
     d_dynamic_factor: np.ndarray | None
     elasticity_dynamic_factor: np.ndarray | None
+    derivatives: dict | None = None
 
     def ranked(self, index, output=None, *, of="sigma"):
         """``[(parameter, elasticity), …]`` at speed number ``index``, largest magnitude first.
@@ -591,7 +606,7 @@ def _outputs(outputs):
 
 
 @guarded("the sensitivities of the scenario")
-def sensitivity(scenario, speeds=None, outputs=None, *, k=3.0, bogie=None):
+def sensitivity(scenario, speeds=None, outputs=None, *, k=3.0, bogie=None, vertical=None, drive=None):
     r"""Exact sensitivities of σ of each output and of the dynamic factor to every parameter.
 
     At each speed one Schur form of the system matrix serves two Lyapunov solves, the
@@ -605,8 +620,10 @@ def sensitivity(scenario, speeds=None, outputs=None, *, k=3.0, bogie=None):
     Parameters
     ----------
     scenario : Scenario
-        The built-in model (rigid or Hertz contact); the bogie and replacement blocks
-        are not covered.
+        The built-in model (rigid or Hertz contact), with any creep law (``"kalker"``,
+        ``"polach"`` and its presets: the law's parameters are parameters too, its
+        linearisation at the operating point of each speed is differentiated through the
+        implicit function) and creep relaxation (``relaxation_length``).
     speeds : sequence of float, optional
         Running speeds [m/s]; the scenario's own by default. Any number: the matrices
         are built batched, about ten thousand speeds in a few seconds.
@@ -624,6 +641,14 @@ def sensitivity(scenario, speeds=None, outputs=None, *, k=3.0, bogie=None):
         delayed cross terms. Its builder is not complex-step ready: the matrix
         derivatives are central differences (relative accuracy ~1e-9 instead of ~1e-15),
         one speed at a time.
+    vertical, drive : BlockModel or control.StateSpace, optional
+        A user's block in place of the built-in one, as in :func:`~railstoch.evaluate`:
+        a :class:`~railstoch.BlockModel`'s parameters given by numbers are parameters
+        ``"drive.<name>"`` (``"vertical.<name>"``) and replace the scenario's fields of the
+        block it stands for; those that follow a field or the speed add to that field's
+        derivative. Its matrices are differentiated by complex step if its function is
+        complex-analytic, else by central differences (``result.derivatives`` says which).
+        A fixed ``StateSpace`` has no parameters of its own.
 
     Returns
     -------
@@ -651,16 +676,25 @@ def sensitivity(scenario, speeds=None, outputs=None, *, k=3.0, bogie=None):
     [0.0, 0.0]
     >>> round(float(res.sigma["M"][1]), 2)  # as analyze()
     184.17
+
+    Under Kalker's law the slope k_x/v does not depend on μ0 either (σ_M ∝ μ0 again); the
+    creep stiffness k_x is a parameter, the paper's β enters nothing:
+
+    >>> import dataclasses
+    >>> sc = default_scenario()
+    >>> kalker = sc.replace(adhesion=dataclasses.replace(sc.adhesion, law="kalker", creep_stiffness=3.6e7))
+    >>> res = sensitivity(kalker, [20.0])
+    >>> e = dict(res.ranked(0))
+    >>> round(e["adhesion.adhesion_coefficient"], 9), e["adhesion.creep_slope"]
+    (1.0, 0.0)
     """
     scenario = instance("scenario", scenario, Scenario, "a Scenario")
-    if adhesion_laws.speed_dependent(scenario.adhesion):
-        raise ParameterError(
-            f"sensitivity differentiates the paper's constant creep law without relaxation; this scenario has "
-            f"adhesion.law = {adhesion_laws.law_name(scenario.adhesion)!r}, relaxation_length = "
-            f"{scenario.adhesion.relaxation_length!r} [m], whose per-speed linearisation is not differentiated")
     if bogie is None:  # the scenario's own [bogie] section, if it has one
         bogie = getattr(scenario, "bogie", None)
-    if bogie is None:
+    parts = _sensitivity_laws.parts_for(scenario, bogie, vertical, drive)  # a law's drive, a user's block
+    if parts is not None:
+        outputs = parts.outputs(outputs)
+    elif bogie is None:
         outputs = _outputs(("M",) if outputs is None else outputs)
     else:
         outputs = ("M_1",) if outputs is None else tuple([outputs] if isinstance(outputs, str) else outputs)
@@ -678,6 +712,8 @@ def sensitivity(scenario, speeds=None, outputs=None, *, k=3.0, bogie=None):
         return _bogie_sensitivity(scenario, bogie, speeds, outputs, k)
     spec = _factored(scenario.irregularity)
     table = _parameter_table(scenario, spec)
+    if parts is not None:
+        table = parts.table(table)
     names = (*table, "speed")
     units = tuple(unit for _, unit in table.values()) + ("m/s",)
     base = np.array([value for value, _ in table.values()])
@@ -688,8 +724,9 @@ def sensitivity(scenario, speeds=None, outputs=None, *, k=3.0, bogie=None):
     sigma = {y: np.zeros(S) for y in outputs}
     for start in range(0, S, CHUNK):
         v = speeds[start:start + CHUNK]
-        _chunk(scenario, spec, names, base, v, hertz, outputs, sigma, d_sigma, start)
-    return _result(scenario, speeds, names, units, base, outputs, sigma, d_sigma, k)
+        _chunk(scenario, spec, names, base, v, hertz, outputs, sigma, d_sigma, start, parts)
+    result = _result(scenario, speeds, names, units, base, outputs, sigma, d_sigma, k)
+    return result if parts is None else dataclasses.replace(result, derivatives=parts.derivatives())
 
 
 def _result(scenario, speeds, names, units, base, outputs, sigma, d_sigma, k):
@@ -721,11 +758,12 @@ def _steps(base):
     return COMPLEX_STEP * np.where(base != 0, np.abs(base), 1.0)
 
 
-def _chunk(scenario, spec, names, base, v, hertz, outputs, sigma, d_sigma, start):
+def _chunk(scenario, spec, names, base, v, hertz, outputs, sigma, d_sigma, start, parts=None):
     """Fill ``sigma`` and ``d_sigma`` for the speeds ``v`` (rows ``start``…).
 
     Case 0 is the nominal model, case 1 + j the model with parameter j moved by a
     complex step: one batched build gives the matrices and all their derivatives.
+    ``parts`` as in :func:`_system`.
     """
     S, n_par = v.size, len(names)
     K = n_par + 1
@@ -747,7 +785,7 @@ def _chunk(scenario, spec, names, base, v, hertz, outputs, sigma, d_sigma, start
     speed = np.repeat(v[:, None], K, axis=1).astype(complex)
     speed[:, -1] += 1j * COMPLEX_STEP * v
     track["speed"] = speed
-    Ac, Bc, Cc, Dc = _system(spec, track, blocks, K, hertz, outputs, block_key)
+    Ac, Bc, Cc, Dc = _system(spec, track, blocks, K, hertz, outputs, block_key, parts)
     A, B, C, D = Ac[:, 0].real, Bc[:, 0].real, Cc[:, 0].real, Dc[:, 0].real
     h = np.empty((S, n_par))
     h[:, :-1] = steps
