@@ -22,33 +22,39 @@ from ._validate import NUMERICAL_ERRORS, clip, shown
 from .bogie import bogie_static_wheel_load, parse_bogie_section
 from .adhesion import speed_dependent
 from .drive import drive_mechanics
-from .fatigue import FatigueSetup, fatigue_sections
+from .fatigue import DutyCycle, FatigueSetup, Shaft, SNCurve, fatigue_sections
 from .measured import scenario_irregularity
 from .parameters import (
+    ANALYSIS_KEYS,
+    IRREGULARITY_KEYS,
     Adhesion,
     Drive,
     Track,
     Vehicle,
-    SPEED_META,
     adhesion_coefficient_from_tractive_effort,
     check_speed,
     mean_shaft_torque,
+    parameter_table,
 )
+from .parameters import bounds_table as _bounds_table
+from .parameters import reference_rows as _reference_rows
+from .quantities import RESULT_UNITS
 from .spectra import RationalSpectrum, get_spectrum
 from .vertical import vertical_mechanics
 
 __all__ = ["Scenario", "load_scenario", "parse_scenario", "default_scenario", "DEFAULT_SCENARIO_TOML", "SCHEMA",
-           "parameter_keys"]
+           "parameter_keys", "declared_keys", "DECLARATIONS", "bounds_table", "reference_rows"]
 
 #: Largest scenario file read [bytes]. A scenario is a few kB of text; the cap keeps a
 #: mistaken path (a log, an image, ``/dev/zero``) from filling the memory.
 MAX_FILE_SIZE = 1_000_000
 
 
-def parameter_keys(cls, *, optional=(), extra=None):
+def parameter_keys(cls, *, optional=(), required=(), extra=None):
     """The scenario keys of a parameter class, from its field declarations (the registry):
     ``{key: unit}``, ``"?"`` marking an optional key (a field with a default, or one of
-    ``optional``); ``extra`` maps a key after which further file-only keys follow.
+    ``optional``, unless it is one of ``required``); ``extra`` maps a key after which
+    further file-only keys follow.
 
     Examples
     --------
@@ -57,55 +63,94 @@ def parameter_keys(cls, *, optional=(), extra=None):
     """
     keys = {}
     for field in dataclasses.fields(cls):
-        is_optional = field.default is not dataclasses.MISSING or field.name in optional
+        is_optional = (field.default is not dataclasses.MISSING or field.name in optional) and field.name not in required
         keys[field.name + ("?" if is_optional else "")] = field.metadata["unit"]
         keys.update((extra or {}).get(field.name, {}))
     return keys
 
 
-#: Units of every scenario key, by section; "?" marks an optional key. The parameter
-#: sections come from the declarations of their classes (railstoch.parameters).
+def declared_keys(table):
+    """The scenario keys of a declared table (``{key: declaration}`` with ``required``), as
+    :func:`parameter_keys` gives them for a class.
+
+    Examples
+    --------
+    >>> list(declared_keys(IRREGULARITY_KEYS))[:3]
+    ['spectrum', 'longest_wavelength?', 'numerator?']
+    """
+    return {key + ("" if meta["required"] else "?"): meta["unit"] for key, meta in table.items()}
+
+
+#: Units of every scenario key, by section; "?" marks an optional key. Every section is
+#: derived from declarations: the parameter classes (railstoch.parameters), the fatigue
+#: classes Shaft, SNCurve and DutyCycle (railstoch.fatigue), and the declared tables of
+#: [irregularity] and [analysis] (railstoch.parameters.IRREGULARITY_KEYS, ANALYSIS_KEYS).
 SCHEMA = {
     "vehicle": parameter_keys(Vehicle),
     "track": parameter_keys(Track),
-    "irregularity": {
-        "spectrum": "name",
-        "longest_wavelength?": "m",
-        "numerator?": "m²/(rad/m)·(rad/m)^2k",
-        "denominator?": "(rad/m)^2k",
-        "profile?": "path",
-        "shortest_wavelength?": "m",
-        "resample?": "bool",
-        "band?": "name",
-        "band_shortest_wavelength?": "m",
-        "band_longest_wavelength?": "m",
-        "band_order?": "-",
-    },
+    "irregularity": declared_keys(IRREGULARITY_KEYS),
     "drive": parameter_keys(Drive),
     # μ0 may be given as the tractive effort F_k0 = μ0 T0 instead, and T0 defaults to the
     # weight on the wheelset: both are optional in the file, though required in Adhesion;
     # the creep slope β is required by the paper's law only (checked in parse_scenario).
     "adhesion": parameter_keys(Adhesion, optional=("adhesion_coefficient", "static_wheel_load", "creep_slope"),
                                extra={"adhesion_coefficient": {"tractive_effort?": "N"}}),
-    "analysis": {"speeds": SPEED_META["unit"]},
-    "shaft": {
-        "outer_diameter?": "m",
-        "inner_diameter?": "m",
-        "stress_per_torque?": "Pa/(N m)",
-        "stress_concentration?": "-",
-        "ultimate_strength?": "Pa",
-        "sn_slope": "-",
-        "sn_reference_stress": "Pa",
-        "sn_reference_cycles": "-",
-    },
-    "duty": {
-        "speeds": "m/s",
-        "shares": "-",
-        "trip_length_km": "km",
-        "design_life_km?": "km",
-        "design_life_hours?": "h",
-    },
+    "analysis": declared_keys(ANALYSIS_KEYS),
+    # N_ref has a default in SNCurve (2·10⁶), but a scenario file states the whole S–N curve
+    # (docs/fatigue.md): there it is required.
+    "shaft": {**parameter_keys(Shaft), **parameter_keys(SNCurve, required=("sn_reference_cycles",))},
+    "duty": parameter_keys(DutyCycle),
 }
+
+#: The declarations behind each section of :data:`SCHEMA` (``[adhesion]``'s file-only
+#: ``tractive_effort`` aside): ``{section: {key: declaration}}``, in the order of the file.
+DECLARATIONS = {
+    "vehicle": parameter_table(Vehicle),
+    "track": parameter_table(Track),
+    "irregularity": IRREGULARITY_KEYS,
+    "drive": parameter_table(Drive),
+    "adhesion": parameter_table(Adhesion),
+    "analysis": ANALYSIS_KEYS,
+    "shaft": {**parameter_table(Shaft), **parameter_table(SNCurve)},
+    "duty": parameter_table(DutyCycle),
+}
+
+
+def key_text(section, key):
+    """A scenario key with its declared unit, as error messages name it.
+
+    Examples
+    --------
+    >>> key_text("adhesion", "tractive_effort")
+    '`tractive_effort` [N]'
+    """
+    unit = {name.rstrip("?"): unit for name, unit in SCHEMA[section].items()}[key]
+    return f"`{key}` [{unit}]"
+
+
+def bounds_table():
+    """The bounds table of the scenario reference (``docs/scenario.md``): every key of every
+    section with its unit, typical, plausible and admissible values, from its declaration.
+
+    Examples
+    --------
+    >>> [line for line in bounds_table().splitlines() if "shaft.sn_slope" in line]
+    ['| `shaft.sn_slope` | - | — | — | > 0 |']
+    """
+    return _bounds_table(list(DECLARATIONS.items()))
+
+
+def reference_rows(section):
+    """The rows of the key table of the scenario reference for ``section``, from the declarations
+    of its keys (``[irregularity]``, ``[analysis]`` in ``docs/scenario.md``; ``[shaft]`` and
+    ``[duty]`` in ``docs/fatigue.md``).
+
+    Examples
+    --------
+    >>> print(reference_rows("duty").splitlines()[0])
+    | `[duty]` | `speeds` | $v_i$ | m/s | non-empty list, each > 0 |
+    """
+    return _reference_rows(section, DECLARATIONS[section])
 
 #: Sections that a scenario may leave out; without them the analysis is unchanged.
 OPTIONAL_SECTIONS = ("shaft", "duty")
@@ -159,6 +204,23 @@ class Scenario:
         """A copy with some fields replaced (``dataclasses.replace``)."""
         return dataclasses.replace(self, **changes)
 
+    def mechanical_models(self, speed=None):
+        """The paper's two second-order models of this scenario's wheelset, ``(vertical, drive)``.
+
+        :class:`~railstoch.mechanics.MechanicalModel` of the vertical model (eqs. 7–9) and of
+        the drive (eqs. 16–22) at the running ``speed`` [m/s], which only an adhesion law that
+        depends on it needs (:func:`railstoch.drive.drive_mechanics`). The frequency-domain
+        route (:func:`railstoch.paper_psd`) chains them through the wheelset–rail force ``T``.
+
+        Examples
+        --------
+        >>> vertical, drive = default_scenario().mechanical_models(20.0)
+        >>> vertical.coordinates, drive.inputs
+        (('z', 'z_k'), ('T',))
+        """
+        return (vertical_mechanics(self.vehicle, self.track),
+                drive_mechanics(self.drive, self.adhesion, self.vehicle.wheel_radius, speed=speed))
+
 
 def _section(data, name, where):
     if name not in data:
@@ -199,8 +261,8 @@ def _extreme(where, section_name, exc):
 
 #: Keys whose ratio decides whether a model's mass matrix is invertible, by model.
 MASS_KEYS = {
-    "vertical": "[vehicle] `sprung_mass`, `wheelset_mass` [kg] and [track] `mass` [kg]",
-    "drive": "[drive] `motor_inertia` and `wheelset_inertia` [kg m²]",
+    "vertical": f"[vehicle] `sprung_mass`, {key_text('vehicle', 'wheelset_mass')} and [track] {key_text('track', 'mass')}",
+    "drive": f"[drive] `motor_inertia` and {key_text('drive', 'wheelset_inertia')}",
 }
 
 
@@ -228,7 +290,8 @@ def _check_models(vehicle, track, drive, adhesion, where, speeds=(None,)):
 
 def _speeds(values, where):
     if not isinstance(values, list) or not values:
-        raise ScenarioError(f"{where}: [analysis] `speeds` must be a non-empty list [m/s], got {shown(values)}")
+        raise ScenarioError(f"{where}: [analysis] `speeds` must be a non-empty list [{SCHEMA['analysis']['speeds']}], "
+                            f"got {shown(values)}")
     try:
         return tuple(check_speed("speeds", v) for v in values)
     except ParameterError as exc:
@@ -248,7 +311,8 @@ def _irregularity(section, where):
                         "ascending powers of Ω² [rad/m]"
                     )
             if "longest_wavelength" in section:
-                raise SpectrumError("a custom spectrum takes no `longest_wavelength` [m]")
+                raise SpectrumError(f"a custom spectrum takes no `longest_wavelength` "
+                                    f"[{IRREGULARITY_KEYS['longest_wavelength']['unit']}]")
             return RationalSpectrum(tuple(section["numerator"]), tuple(section["denominator"]), name="custom")
         for key in ("numerator", "denominator"):
             if key in section:
@@ -307,8 +371,8 @@ def parse_scenario(data, *, source="<dict>", base_dir=None):
     given = [key for key in ("adhesion_coefficient", "tractive_effort") if key in adhesion]
     if len(given) != 1:
         raise ScenarioError(
-            f"{where}: [adhesion] give exactly one of `adhesion_coefficient` [-] and "
-            f"`tractive_effort` [N], got {len(given)}"
+            f"{where}: [adhesion] give exactly one of {key_text('adhesion', 'adhesion_coefficient')} and "
+            f"{key_text('adhesion', 'tractive_effort')}, got {len(given)}"
         )
     t0 = adhesion.pop("static_wheel_load", vehicle.static_wheel_load if bogie is None
                       else bogie_static_wheel_load(vehicle, bogie))
@@ -322,23 +386,24 @@ def parse_scenario(data, *, source="<dict>", base_dir=None):
     law = adhesion.get("law", "constant")
     if "creep_slope" in adhesion and law in ("kalker", "polach"):
         # the other laws take their slope from their own parameters: a β left in the file would be ignored
-        raise ScenarioError(f"{where}: [adhesion] `creep_slope` [s/m] is a parameter of law 'constant', "
+        raise ScenarioError(f"{where}: [adhesion] {key_text('adhesion', 'creep_slope')} is a parameter of law 'constant', "
                             f"got law {law!r} (remove it; the slope follows from the law's own parameters)")
     if "creep_slope" not in adhesion:
         if law == "constant":
-            raise ScenarioError(f"{where}: missing key [adhesion] creep_slope [s/m]")
+            raise ScenarioError(f"{where}: missing key [adhesion] creep_slope [{SCHEMA['adhesion']['creep_slope?']}]")
         adhesion["creep_slope"] = 0.0  # not a parameter of the other laws
     adhesion = _build(Adhesion, "adhesion", where, adhesion_coefficient=mu0, static_wheel_load=t0, **adhesion)
     if bogie is not None and speed_dependent(adhesion):
-        raise ScenarioError(f"{where}: [adhesion] `law` other than 'constant' and `relaxation_length` [m] are for "
+        raise ScenarioError(f"{where}: [adhesion] `law` other than 'constant' and {key_text('adhesion', 'relaxation_length')} are for "
                             "one wheelset: the bogie model has the paper's constant creep slope (remove [bogie])")
     speeds = _speeds(sections["analysis"]["speeds"], where)
     m0 = mean_shaft_torque(adhesion, vehicle.wheel_radius)
     if not (math.isfinite(m0) and m0 > 0):
         raise ScenarioError(
-            f"{where}: the mean shaft torque M0 = r μ0 T0 = {m0:g} [N m] must be finite and > 0: "
-            "[vehicle] `wheel_radius` [m] × [adhesion] `adhesion_coefficient` [-] (or `tractive_effort` [N] / T0) "
-            "× `static_wheel_load` [N] over- or underflows; check their units"
+            f"{where}: the mean shaft torque M0 = r μ0 T0 = {m0:g} [{RESULT_UNITS['mean_shaft_torque']}] must be finite "
+            f"and > 0: [vehicle] {key_text('vehicle', 'wheel_radius')} × [adhesion] "
+            f"{key_text('adhesion', 'adhesion_coefficient')} (or {key_text('adhesion', 'tractive_effort')} / T0) "
+            f"× {key_text('adhesion', 'static_wheel_load')} over- or underflows; check their units"
         )
     _check_models(vehicle, track, drive, adhesion, where, speeds)
     fatigue = fatigue_sections(sections.get("shaft"), sections.get("duty"), where)

@@ -40,6 +40,7 @@ from __future__ import annotations
 
 import warnings
 
+from ._bogie_study import BogieEngine
 from ._errors import ParameterError
 from ._output import ProgressBar
 from ._study_engine import _evaluate_arrays, engine_for, evaluate_chunk
@@ -75,7 +76,11 @@ def evaluate(scenario, cases, *, outputs=("M",), k=3.0, derivative_outputs=(), m
     Parameters
     ----------
     scenario : Scenario
-        The base case; every field not in ``cases`` keeps its value.
+        The base case; every field not in ``cases`` keeps its value. A scenario with a
+        ``[bogie]`` section is evaluated on the bogie's batched route (exact wheelbase
+        delays), its fields ``bogie.wheelset_spacing`` … varied like the others and each
+        output reported per wheelset (``sigma_M_1``, ``sigma_M_2``, …; ``docs/studies.md``,
+        "Bogie scenarios").
     cases : mapping
         ``{field: values}``: ``"speed"`` [m/s] is required, other fields as in
         :func:`study_fields`; arrays of one common length N (scalars broadcast).
@@ -140,18 +145,39 @@ def evaluate(scenario, cases, *, outputs=("M",), k=3.0, derivative_outputs=(), m
     >>> b = evaluate(sc, {"speed": [10.0, 30.0]})
     >>> bool(np.allclose(a["sigma_M"], b["sigma_M"], rtol=1e-9, atol=0))
     True
+
+    A bogie of two wheelsets, its wheelset spacing varied:
+
+    >>> from railstoch import Bogie
+    >>> bo = sc.replace(bogie=Bogie(2, 2.6, 3000.0, 2500.0, 1.2e6, 3.0e4))
+    >>> res = evaluate(bo, {"speed": 20.0, "bogie.wheelset_spacing": [1.8, 2.6]})
+    >>> res["route"].tolist(), res.units["sigma_M_2"]
+    (['batched', 'batched'], 'N m')
     """
     arrays = _as_cases(scenario_argument(scenario), cases, vertical=vertical, drive=drive)
     k = level(k)
     outputs = tuple(dict.fromkeys(("M",) + tuple(names_argument("outputs", outputs))))
-    engine = engine_for(scenario, outputs, tuple(names_argument("derivative_outputs", derivative_outputs)),
-                        vertical=vertical, drive=drive)
+    engine = _engine(scenario, outputs, tuple(names_argument("derivative_outputs", derivative_outputs)),
+                     vertical=vertical, drive=drive)
     _warn(study_warnings(scenario, arrays))
-    result = _evaluate_arrays(engine, arrays, k, margins)
+    result = _run(engine, arrays, k, margins)
     count = unloading_count(result)
     if count:
         warnings.warn(unloading_text(count, len(result)), UnloadingWarning, stacklevel=2)
     return result
+
+
+def _engine(scenario, outputs, derivative_outputs, *, vertical=None, drive=None):
+    """The study engine of the scenario's model: the bogie's for a scenario with ``[bogie]``."""
+    if getattr(scenario, "bogie", None) is not None:
+        return BogieEngine(scenario, outputs, derivative_outputs, vertical=vertical, drive=drive)
+    return engine_for(scenario, outputs, derivative_outputs, vertical=vertical, drive=drive)
+
+
+def _run(engine, arrays, k, margins):
+    if isinstance(engine, BogieEngine):
+        return engine.evaluate(arrays, k, margins)
+    return _evaluate_arrays(engine, arrays, k, margins)
 
 
 #: Default largest sweep [cases]: 10⁷ cases are about 1 GB of CSV and, on one core, an
@@ -238,17 +264,19 @@ def sweep(scenario, speeds=None, vary=None, *, outputs=("M",), k=3.0, chunk_size
             "narrow the ranges, or raise `max_cases` if you mean it"
         )
     _warn(study_warnings(scenario, dict(grid.axes)))
+    if scheduler is not None and scenario.bogie is not None:
+        raise ParameterError("`scheduler`: a bogie sweep runs in this process (give scheduler=None)")
     if scheduler is not None:
         return sweep_distributed(grid, outputs=outputs, k=k, chunk_size=chunk_size, scheduler=scheduler,
                                  progress=progress, sink=sink)
-    engine = engine_for(scenario, tuple(dict.fromkeys(("M",) + tuple(names_argument("outputs", outputs)))), (),
-                        vertical=vertical, drive=drive)
+    engine = _engine(scenario, tuple(dict.fromkeys(("M",) + tuple(names_argument("outputs", outputs)))), (),
+                     vertical=vertical, drive=drive)
     bar = ProgressBar(len(grid), "cases", enabled=None if progress is None else bool(progress))
     parts = []
     unloading = 0
     try:
         for start, stop in grid.chunks(chunk_size):
-            part = _evaluate_arrays(engine, grid.cases(start, stop), k, margins)
+            part = _run(engine, grid.cases(start, stop), k, margins)
             unloading += unloading_count(part)
             if sink is None:
                 parts.append(part)
