@@ -591,13 +591,6 @@ def _unit_filter(spec, names, values):
 
 
 @functools.lru_cache(maxsize=32)
-def _eye(n):
-    eye = np.eye(n)
-    eye.setflags(write=False)
-    return eye
-
-
-@functools.lru_cache(maxsize=32)
 def _selection(track_out, v_out, outputs):
     """The output rows of the system from the filter's outputs and the vehicle's: S_t, S_V."""
     s_t, s_v = np.zeros((len(outputs), len(track_out))), np.zeros((len(outputs), len(v_out)))
