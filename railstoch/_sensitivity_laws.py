@@ -82,8 +82,6 @@ DRIVE_KEYS = ("drive.motor_inertia", "drive.wheelset_inertia", "drive.shaft_stif
               "drive.motor_torque_slope", "adhesion.adhesion_coefficient", "adhesion.static_wheel_load",
               "adhesion.creep_slope", "vehicle.wheel_radius")
 
-#: Units of the signals of a fixed ``StateSpace`` block (which carries none).
-_CONTRACT_UNITS = {"T": "N", "M": "N m", "u": "m", "du": "m/s", "ddu": "m/s²"}
 
 
 # -- the creep law -----------------------------------------------------------------------------------

@@ -125,7 +125,7 @@ def _factored(spectrum):
                      gain_unit=f"m²/(rad/m)·(rad/m)^{excess}")
 
 
-def sensitivity_parameters(scenario):
+def sensitivity_parameters(scenario, *, vertical=None, drive=None):
     """The parameters whose sensitivities :func:`sensitivity` gives: ``{name: (value, unit)}``.
 
     Every parameter of the scenario's ``vehicle``, ``track``, ``drive`` and ``adhesion``
@@ -135,7 +135,9 @@ def sensitivity_parameters(scenario):
     ``irregularity.amplitude`` :math:`K`, the corner wavenumbers
     ``irregularity.pole_1`` … and ``irregularity.zero_1`` … [rad/m] by increasing size
     (a complex-conjugate pair is one parameter, its modulus). The running speed is a
-    parameter too, added per speed by :func:`sensitivity`.
+    parameter too, added per speed by :func:`sensitivity`. With a user's ``vertical`` or
+    ``drive`` block (as :func:`sensitivity` takes it), the block's own parameters in place of
+    the fields of the built-in block it replaces.
 
     Examples
     --------
@@ -147,7 +149,9 @@ def sensitivity_parameters(scenario):
     19
     """
     scenario = instance("scenario", scenario, Scenario, "a Scenario")
-    return _parameter_table(scenario, _factored(scenario.irregularity))
+    table = _parameter_table(scenario, _factored(scenario.irregularity))
+    parts = _sensitivity_laws.parts_for(scenario, None, vertical, drive)
+    return table if parts is None else parts.table(table)
 
 
 @functools.lru_cache(maxsize=16)

@@ -418,6 +418,7 @@ def test_a_users_five_state_drive_matches_central_differences(function, how):
     own = [f"drive.{k}" for k, v in DEFAULTS.items() if not isinstance(v, str)]
     assert [n for n in res.parameters if n.startswith("drive.")] == own  # the block's, not the scenario's
     assert res.units[res.parameters.index("drive.s1")] == "N m/rad"
+    assert list(sensitivity_parameters(sc, drive=block)) == list(res.parameters[:-1])  # the same table
     # Central differences of the block's matrices (step ε^(1/3)|θ|) are accurate to ~ε^(2/3) ≈ 4e-11 of
     # the matrices' scale: 1e-9 of σ/θ covers the derivative's own error through the cascade.
     check_central_differences(sc, speed, res, block=block, exact_rtol=0.0 if how == "complex step" else 1e-9)
