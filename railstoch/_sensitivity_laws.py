@@ -301,7 +301,8 @@ class UserBlock:
             keys = [key for key, col in self.columns.items() if col == name]
             theta = base[keys[0]]
             h = BLOCK_STEP * np.where(theta != 0, np.abs(theta), 1.0)
-            steps[name] = h
+            # the width the function sees: θ ± h rounded, so that the rounding of θ ± h does not enter
+            steps[name] = ((theta + h) - (theta - h)) / 2
             for sign in (1.0, -1.0):
                 cases.append({key: value + (sign * h if key in keys else 0.0) for key, value in base.items()})
         stacked = {key: np.concatenate([case[key] for case in cases], axis=-1) for key in base}
