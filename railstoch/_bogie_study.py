@@ -56,8 +56,8 @@ class BogieEngine:
         self.scenario = scenario
         self.bogie = scenario.bogie
         if vertical is not None:
-            raise SignalError("a bogie scenario has its own vertical model (the [bogie] section): "
-                              "give no `vertical` block")
+            raise ParameterError(f"scenario {scenario.source} has a [bogie] section, whose vertical model is the "
+                                 "bogie's: give no `vertical` block")
         if drive is not None and not isinstance(drive, ct.StateSpace):
             raise SignalError("the drive of a bogie study must be a fixed control.StateSpace (input 'T', output "
                               f"'M') used for every wheelset, got {type(drive).__name__}")

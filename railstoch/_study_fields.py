@@ -42,7 +42,9 @@ def study_fields(scenario=None, *, vertical=None, drive=None):
     ----------
     scenario : Scenario, optional
         If given, ``track.contact_stiffness`` is listed only for a Hertz-contact
-        scenario (a rigid-contact scenario has a different model structure).
+        scenario (a rigid-contact scenario has a different model structure), and the
+        fields of its bogie (``bogie.wheelset_spacing`` [m] …) for a scenario with a
+        ``[bogie]`` section.
     vertical, drive : BlockModel or control.StateSpace, optional
         A user's block (as for :func:`railstoch.evaluate`): its parameters are listed as
         ``"vertical.<name>"`` / ``"drive.<name>"``, and the fields of the built-in model it

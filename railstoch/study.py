@@ -210,6 +210,7 @@ def sweep(scenario, speeds=None, vary=None, *, outputs=("M",), k=3.0, chunk_size
         ``None`` runs in this process; otherwise the chunks run on Dask
         (:func:`railstoch.distributed.sweep_distributed`): ``"local"`` starts an
         embedded ``LocalCluster``, a string is a scheduler address, or a ``Client``.
+        A bogie scenario runs in this process only.
     sink : callable, optional
         Called with each chunk's :class:`StudyResult`, in order; nothing is kept and
         ``None`` is returned (for studies too large to hold in memory).

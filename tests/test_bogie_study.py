@@ -206,3 +206,9 @@ def test_an_overflowing_value_gets_one_line_naming_the_case(default):
                                                 r"bogie.wheelset_spacing = 1e\+300 \[m\]: .*overflow") as info:
         rs.evaluate(sc, {"speed": [20.0], "bogie.wheelset_spacing": 1e300})
     assert "\n" not in str(info.value)
+
+
+def test_a_vertical_block_is_refused_by_sweep_as_by_evaluate(default):
+    sc = bogie_scenario(default)
+    with pytest.raises(rs.ParameterError, match=r"has a \[bogie\] section, whose vertical model is the bogie's"):
+        rs.sweep(sc, [20.0], vertical=rs.vertical_model(default.vehicle, default.track))
