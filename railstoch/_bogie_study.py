@@ -72,7 +72,8 @@ class BogieEngine:
             for name in dict.fromkeys(names):
                 signals = [f"{name}_{i + 1}" for i in range(n)] if name in per_wheelset else [name]
                 for signal in signals:
-                    base = signal.rpartition("_")[0] if name in per_wheelset else signal
+                    stem, _, number = signal.rpartition("_")
+                    base = stem if number.isdigit() else signal  # M_2 is an M [N m], z_f itself
                     unit = units.get(signal, OUTPUT_UNITS.get(base, ""))
                     prefix = "sigma_rate_" if derivative else "sigma_"
                     self.columns.append((prefix + signal, signal, f"{unit}/s" if derivative else unit, derivative))

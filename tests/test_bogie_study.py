@@ -212,3 +212,13 @@ def test_a_vertical_block_is_refused_by_sweep_as_by_evaluate(default):
     sc = bogie_scenario(default)
     with pytest.raises(rs.ParameterError, match=r"has a \[bogie\] section, whose vertical model is the bogie's"):
         rs.sweep(sc, [20.0], vertical=rs.vertical_model(default.vehicle, default.track))
+
+
+def test_each_output_column_carries_its_unit(default):
+    # the units of the signal registry (railstoch.quantities) and of the bogie model's outputs
+    sc = bogie_scenario(default)
+    res = rs.evaluate(sc, {"speed": [20.0]}, outputs=("M_2", "phi", "F_k", "u"), derivative_outputs=("z_f",))
+    units = {name: res.units[name] for name in res.columns if name.startswith("sigma")}
+    assert units == {"sigma_M": "N m", "sigma_M_1": "N m", "sigma_M_2": "N m", "sigma_phi": "rad",
+                     "sigma_F_k_1": "N", "sigma_F_k_2": "N", "sigma_u_1": "m", "sigma_u_2": "m",
+                     "sigma_rate_z_f": "m/s"}
