@@ -13,7 +13,10 @@ import pytest
 
 import railstoch as rs
 from conftest import with_hertz
+import railstoch._bogie_study as study_module
 from railstoch._batched_bogie import GUARD_RTOL
+from railstoch.bogie import bogie_matrices, bogie_model_matrices
+from railstoch.mechanics import MATRICES, state_matrices
 
 BO = dict(wheelset_spacing=2.6, frame_mass=3000.0, frame_pitch_inertia=2500.0, secondary_stiffness=1.2e6,
           secondary_damping=3.0e4)
@@ -167,8 +170,6 @@ def test_a_fixed_drive_block_is_every_wheelsets(default):
 
 def test_many_parameter_sets_in_one_call_are_split_into_batches(default, monkeypatch):
     # Cases beyond one batch are evaluated batch by batch: the same figures as one batch.
-    import railstoch._bogie_study as study_module
-
     sc = bogie_scenario(default)
     cases = {"speed": np.linspace(5.0, 60.0, 7), "bogie.wheelset_spacing": np.linspace(1.8, 3.0, 7)}
     with warnings.catch_warnings():
@@ -222,3 +223,27 @@ def test_each_output_column_carries_its_unit(default):
     assert units == {"sigma_M": "N m", "sigma_M_1": "N m", "sigma_M_2": "N m", "sigma_phi": "rad",
                      "sigma_F_k_1": "N", "sigma_F_k_2": "N", "sigma_u_1": "m", "sigma_u_2": "m",
                      "sigma_rate_z_f": "m/s"}
+
+
+@pytest.mark.parametrize("n, hertz", [(1, False), (2, True), (4, False)])
+def test_the_bogie_model_function_of_a_batch_is_its_cases(default, n, hertz):
+    # One model function for one case and for K parameter sets: each slice of the batch is the
+    # one-case dict exactly (the same products, entry by entry), and the batched state-space
+    # form through state_matrices is each case's to rounding.
+    sc = with_hertz(default) if hertz else default
+    spacing, frame = np.array([1.8, 2.6, 3.4]), np.array([2000.0, 3000.0, 4500.0])
+    v, t = sc.vehicle, sc.track
+    batch = bogie_model_matrices(n, v.sprung_mass, v.wheelset_mass, v.suspension_stiffness, v.suspension_damping,
+                                 t.mass, t.stiffness, t.damping, spacing, frame, 2500.0, 1.2e6, 3.0e4,
+                                 kh=t.contact_stiffness)
+    big = state_matrices(batch)
+    for k in range(3):
+        one = bogie_matrices(v, t, rs.Bogie(n, spacing[k], frame[k], 2500.0, 1.2e6, 3.0e4))
+        for key in MATRICES:
+            np.testing.assert_array_equal(batch[key][k], one[key])
+        assert batch["outputs"] == one["outputs"] and batch["units"] == one["units"]
+        small = state_matrices(one)
+        assert big[4] == small[4]  # the same states
+        for x, y in zip(big[:4], small[:4]):
+            # M⁻¹ by one LAPACK call per case either way; the products may sum in another order
+            np.testing.assert_allclose(x[k], y, rtol=1e-14, atol=1e-14 * np.max(np.abs(y)))
