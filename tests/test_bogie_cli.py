@@ -180,3 +180,20 @@ def test_sweep_outputs_per_wheelset_and_an_unknown_one(capsys, tmp_path):
     status, out, err = run(capsys, "sweep", path, "--speeds", "20", "--outputs", "X", "--out", tmp_path / "sw2")
     assert status == 2 and out == "" and err.count("\n") == 1 and "no output 'X'" in err
     assert not (tmp_path / "sw2").exists()
+
+
+def test_sweep_names_the_cases_the_guard_sent_to_the_exact_route(capsys, tmp_path):
+    # The 1 kg frame on a 1e11 N/m spring of tests/test_bogie_batched.py: at 2 m/s the batched
+    # estimate exceeds the guard, at 80 m/s it does not.
+    text = DEFAULT_SCENARIO_TOML + BOGIE.format(n=1).replace("frame_mass = 3000.0", "frame_mass = 1.0").replace(
+        "secondary_stiffness = 1.2e6", "secondary_stiffness = 1e11").replace("secondary_damping = 3.0e4",
+                                                                              "secondary_damping = 0.0")
+    path = tmp_path / "stiff.toml"
+    path.write_text(text, encoding="utf-8")
+    status, out, err = run(capsys, "sweep", path, "--speeds", "2,80", "--out", tmp_path / "sw")
+    assert status == 0
+    assert "1 of 2 cases were solved by the per-case exact route (route lyapunov)" in err
+    with open(tmp_path / "sw" / "sweep.csv", encoding="utf-8") as fh:
+        rows = list(csv.DictReader(fh))
+    assert [r["route"] for r in rows] == ["lyapunov", "batched"] and [r["status"] for r in rows] == ["ok", "ok"]
+    assert rows[0]["error_estimate [-]"] == "nan"
