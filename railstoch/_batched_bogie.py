@@ -1,4 +1,10 @@
-r"""The bogie at many speeds at once: batched model matrices and batched exact-delay covariances.
+r"""The bogie for many cases at once: batched model matrices and batched exact-delay covariances.
+
+A case is a parameter set (the scenario's vehicle, track, drive and adhesion fields and the
+bogie's) at one speed. The vertical bogie model and the drives of K parameter sets come from
+their model functions (:func:`railstoch.bogie.bogie_model_matrices`,
+:func:`railstoch.drive.drive_matrices`) with a leading set axis, through
+:func:`railstoch.mechanics.state_matrices`; each case then picks its set.
 
 Only the track's shaping filter depends on the speed. With :math:`(A_1, B_1, c_k, d_k)`
 the filter at 1 m/s (rows :math:`c_k, d_k` of the :math:`k`-th derivative of the profile),
@@ -6,7 +12,7 @@ the filter at :math:`v` is realised by :math:`(vA_1, \sqrt v B_1, v^k c_k, v^{k-
 its transfer function is :math:`H_1(s/v)/\sqrt v`, whose squared modulus is the temporal
 spectrum :math:`S(\omega/v)/v`. The bogie's vertical model and the drives do not depend on
 the speed; the series connection filter → vertical model → drives is written out as
-block matrices with a leading speed axis, without any interconnection call in the loop.
+block matrices with a leading case axis, without any interconnection call in the loop.
 
 **Covariance.** With :math:`A = V\Lambda V^{-1}` and :math:`\tilde b_k = V^{-1}B_k` (the
 column of the input ``w_k``, delayed by :math:`\tau_k = x_k/v`, all inputs carrying one
@@ -20,13 +26,14 @@ the eigenbasis form of the exact-delay sum of :func:`railstoch.covariance` (the 
 pieces :math:`e^{A\Delta}X_{kl}` carry :math:`e^{\lambda\Delta}`). Outputs follow as
 :math:`(CV)\tilde P(CV)^H` and their derivatives as :math:`(CV\Lambda)\tilde P(CV\Lambda)^H`.
 
-**Guard.** The states are scaled once (the balancing of :math:`A` at the middle speed), and
-each speed's result carries the estimate :math:`4n\,\epsilon\,\kappa(V)\,
+**Guard.** The states are scaled once per parameter set (the balancing of its :math:`A` at its
+middle speed), and each case's result carries the estimate :math:`4n\,\epsilon\,\kappa(V)\,
 (|CV||\tilde P||CV|^T)_{rr}/\sigma_r^2` of its relative error (the rounding of the
-eigenvectors amplified by their condition and by any cancellation in the sums). A speed
+eigenvectors amplified by their condition and by any cancellation in the sums). A case
 whose estimate exceeds :data:`GUARD_RTOL`, whose eigenvalues come within the stability
-margin, or whose result is not finite is solved again by the per-speed exact route
-(:func:`~railstoch.bogie_system` and :func:`~railstoch.covariance`), and is reported.
+margin, or whose result is not finite is solved again by the per-case exact route
+(:func:`~railstoch.bogie_system` and :func:`~railstoch.covariance` with the case's own
+delays), and is reported.
 """
 
 from __future__ import annotations
