@@ -56,8 +56,8 @@ class BogieEngine:
         self.scenario = scenario
         self.bogie = scenario.bogie
         if vertical is not None:
-            raise SignalError("a bogie scenario has its own vertical model (the [bogie] section): "
-                              "give no `vertical` block")
+            raise ParameterError(f"scenario {scenario.source} has a [bogie] section, whose vertical model is the "
+                                 "bogie's: give no `vertical` block")
         if drive is not None and not isinstance(drive, ct.StateSpace):
             raise SignalError("the drive of a bogie study must be a fixed control.StateSpace (input 'T', output "
                               f"'M') used for every wheelset, got {type(drive).__name__}")
@@ -72,7 +72,8 @@ class BogieEngine:
             for name in dict.fromkeys(names):
                 signals = [f"{name}_{i + 1}" for i in range(n)] if name in per_wheelset else [name]
                 for signal in signals:
-                    base = signal.rpartition("_")[0] if name in per_wheelset else signal
+                    stem, _, number = signal.rpartition("_")
+                    base = stem if number.isdigit() else signal  # M_2 is an M [N m], z_f itself
                     unit = units.get(signal, OUTPUT_UNITS.get(base, ""))
                     prefix = "sigma_rate_" if derivative else "sigma_"
                     self.columns.append((prefix + signal, signal, f"{unit}/s" if derivative else unit, derivative))
