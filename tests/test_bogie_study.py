@@ -13,7 +13,10 @@ import pytest
 
 import railstoch as rs
 from conftest import with_hertz
+import railstoch._bogie_study as study_module
 from railstoch._batched_bogie import GUARD_RTOL
+from railstoch.bogie import bogie_matrices, bogie_model_matrices
+from railstoch.mechanics import MATRICES, state_matrices
 
 BO = dict(wheelset_spacing=2.6, frame_mass=3000.0, frame_pitch_inertia=2500.0, secondary_stiffness=1.2e6,
           secondary_damping=3.0e4)
@@ -167,8 +170,6 @@ def test_a_fixed_drive_block_is_every_wheelsets(default):
 
 def test_many_parameter_sets_in_one_call_are_split_into_batches(default, monkeypatch):
     # Cases beyond one batch are evaluated batch by batch: the same figures as one batch.
-    import railstoch._bogie_study as study_module
-
     sc = bogie_scenario(default)
     cases = {"speed": np.linspace(5.0, 60.0, 7), "bogie.wheelset_spacing": np.linspace(1.8, 3.0, 7)}
     with warnings.catch_warnings():
@@ -206,3 +207,43 @@ def test_an_overflowing_value_gets_one_line_naming_the_case(default):
                                                 r"bogie.wheelset_spacing = 1e\+300 \[m\]: .*overflow") as info:
         rs.evaluate(sc, {"speed": [20.0], "bogie.wheelset_spacing": 1e300})
     assert "\n" not in str(info.value)
+
+
+def test_a_vertical_block_is_refused_by_sweep_as_by_evaluate(default):
+    sc = bogie_scenario(default)
+    with pytest.raises(rs.ParameterError, match=r"has a \[bogie\] section, whose vertical model is the bogie's"):
+        rs.sweep(sc, [20.0], vertical=rs.vertical_model(default.vehicle, default.track))
+
+
+def test_each_output_column_carries_its_unit(default):
+    # the units of the signal registry (railstoch.quantities) and of the bogie model's outputs
+    sc = bogie_scenario(default)
+    res = rs.evaluate(sc, {"speed": [20.0]}, outputs=("M_2", "phi", "F_k", "u"), derivative_outputs=("z_f",))
+    units = {name: res.units[name] for name in res.columns if name.startswith("sigma")}
+    assert units == {"sigma_M": "N m", "sigma_M_1": "N m", "sigma_M_2": "N m", "sigma_phi": "rad",
+                     "sigma_F_k_1": "N", "sigma_F_k_2": "N", "sigma_u_1": "m", "sigma_u_2": "m",
+                     "sigma_rate_z_f": "m/s"}
+
+
+@pytest.mark.parametrize("n, hertz", [(1, False), (2, True), (4, False)])
+def test_the_bogie_model_function_of_a_batch_is_its_cases(default, n, hertz):
+    # One model function for one case and for K parameter sets: each slice of the batch is the
+    # one-case dict exactly (the same products, entry by entry), and the batched state-space
+    # form through state_matrices is each case's to rounding.
+    sc = with_hertz(default) if hertz else default
+    spacing, frame = np.array([1.8, 2.6, 3.4]), np.array([2000.0, 3000.0, 4500.0])
+    v, t = sc.vehicle, sc.track
+    batch = bogie_model_matrices(n, v.sprung_mass, v.wheelset_mass, v.suspension_stiffness, v.suspension_damping,
+                                 t.mass, t.stiffness, t.damping, spacing, frame, 2500.0, 1.2e6, 3.0e4,
+                                 kh=t.contact_stiffness)
+    big = state_matrices(batch)
+    for k in range(3):
+        one = bogie_matrices(v, t, rs.Bogie(n, spacing[k], frame[k], 2500.0, 1.2e6, 3.0e4))
+        for key in MATRICES:
+            np.testing.assert_array_equal(batch[key][k], one[key])
+        assert batch["outputs"] == one["outputs"] and batch["units"] == one["units"]
+        small = state_matrices(one)
+        assert big[4] == small[4]  # the same states
+        for x, y in zip(big[:4], small[:4]):
+            # M⁻¹ by one LAPACK call per case either way; the products may sum in another order
+            np.testing.assert_allclose(x[k], y, rtol=1e-14, atol=1e-14 * np.max(np.abs(y)))
