@@ -48,6 +48,7 @@ import functools
 import math
 import threading
 import warnings
+import weakref
 
 import numpy as np
 import scipy.linalg
@@ -1053,25 +1054,22 @@ def sensitivity(scenario, speeds=None, outputs=None, *, k=3.0, bogie=None, verti
     else:
         outputs = ("M_1",) if outputs is None else tuple([outputs] if isinstance(outputs, str) else outputs)
     k = level(k)
-    speeds = scenario.speeds if speeds is None else speeds
-    try:
-        speeds = np.array([check_speed("speeds", v) for v in np.atleast_1d(np.asarray(speeds, dtype=object))])
-    except TypeError:
-        raise ParameterError(f"`speeds` must be a sequence of numbers [m/s], got {speeds!r}") from None
-    if speeds.size == 0:
-        raise ParameterError("`speeds` must hold at least one speed [m/s]")
-    for message in scenario_plausibility(scenario, speeds):
+    prepared = _prepare(scenario)
+    speeds = prepared.speeds.copy() if speeds is None else _checked_speeds(speeds)
+    # The messages are kept, the warnings are emitted on every call.
+    for message in prepared.messages(speeds):
         warnings.warn(message, PlausibilityWarning, stacklevel=3)
     if bogie is not None:
         return _bogie_sensitivity(scenario, bogie, speeds, outputs, k)
-    spec = _factored(scenario.irregularity)
-    table = _parameter_table(scenario, spec)
-    if parts is not None:
-        table = parts.table(table)
-    names = (*table, "speed")
-    units = tuple(unit for _, unit in table.values()) + ("m/s",)
-    base = np.array([value for value, _ in table.values()])
-    hertz = scenario.track.contact_stiffness is not None
+    spec = prepared.spec
+    if parts is None:
+        names, units, base = prepared.names, prepared.units, prepared.base
+    else:
+        table = parts.table(dict(prepared.table))
+        names = (*table, "speed")
+        units = tuple(unit for _, unit in table.values()) + ("m/s",)
+        base = np.array([value for value, _ in table.values()])
+    hertz = prepared.hertz
     n_par = len(names)
     S = speeds.size
     d_sigma = {y: np.zeros((S, n_par)) for y in outputs}
@@ -1091,6 +1089,91 @@ def sensitivity(scenario, speeds=None, outputs=None, *, k=3.0, bogie=None, verti
     return result if parts is None else dataclasses.replace(result, derivatives=parts.derivatives())
 
 
+#: Speed tuples of one to this many plain floats whose check is kept [-] (one-speed loops).
+SPEEDS_KEPT = 16
+
+_speeds_lock = threading.Lock()
+
+
+@functools.lru_cache(maxsize=64)
+def _checked_speed_tuple(key):
+    speeds = np.array([check_speed("speeds", v) for v in key])
+    speeds.setflags(write=False)
+    return speeds
+
+
+def _checked_speeds(speeds):
+    """``speeds`` [m/s] checked, as a new float array (the check of a short tuple of floats kept)."""
+    if isinstance(speeds, (list, tuple)) and 0 < len(speeds) <= SPEEDS_KEPT and all(
+            type(v) is float for v in speeds):  # (exactly float: 1 == 1.0 == True would share a key)
+        return _checked_speed_tuple(tuple(speeds)).copy()  # (the result's own array)
+    try:
+        speeds = np.array([check_speed("speeds", v) for v in np.atleast_1d(np.asarray(speeds, dtype=object))])
+    except TypeError:
+        raise ParameterError(f"`speeds` must be a sequence of numbers [m/s], got {speeds!r}") from None
+    if speeds.size == 0:
+        raise ParameterError("`speeds` must hold at least one speed [m/s]")
+    return speeds
+
+
+#: Plausibility message lists kept per scenario, one per set of speeds [-].
+MESSAGES_KEPT = 8
+
+
+class _Prepared:
+    """What :func:`sensitivity` derives from a scenario alone: the factored spectrum, the
+    parameter table (names, units, values), the contact, the checked speeds of its own and
+    the plausibility messages per set of speeds."""
+
+    def __init__(self, scenario):
+        self.scenario = weakref.ref(scenario)
+        self.spec = _factored(scenario.irregularity)
+        self.table = _parameter_table(scenario, self.spec)
+        self.names = (*self.table, "speed")
+        self.units = tuple(unit for _, unit in self.table.values()) + ("m/s",)
+        self.base = np.array([value for value, _ in self.table.values()])
+        self.base.setflags(write=False)
+        self.hertz = scenario.track.contact_stiffness is not None
+        self._speeds = None
+        self._messages = collections.OrderedDict()
+
+    @property
+    def speeds(self):
+        if self._speeds is None:
+            speeds = _checked_speeds(self.scenario().speeds)
+            speeds.setflags(write=False)
+            self._speeds = speeds
+        return self._speeds
+
+    def messages(self, speeds):
+        """``scenario_plausibility(scenario, speeds)``, kept per set of speeds."""
+        key = speeds.tobytes()
+        with _speeds_lock:
+            found = self._messages.get(key)
+        if found is None:
+            found = tuple(scenario_plausibility(self.scenario(), speeds))
+            with _speeds_lock:
+                self._messages[key] = found
+                while len(self._messages) > MESSAGES_KEPT:
+                    self._messages.popitem(last=False)
+        return found
+
+
+#: The prepared parts of each scenario, by the Scenario object (compared by identity: a
+#: Scenario is an immutable value, frozen with frozen sections); an entry goes with its object.
+_prepared = weakref.WeakKeyDictionary()
+
+
+def _prepare(scenario):
+    with _speeds_lock:
+        found = _prepared.get(scenario)
+    if found is None:
+        found = _Prepared(scenario)
+        with _speeds_lock:
+            _prepared[scenario] = found
+    return found
+
+
 def _result(scenario, speeds, names, units, base, outputs, sigma, d_sigma, k):
     """The result, with the elasticities and the dynamic factor of the first shaft torque
     output (``M``, or ``M_i`` of a bogie) through M0 = r μ0 T0."""
@@ -1105,15 +1188,20 @@ def _result(scenario, speeds, names, units, base, outputs, sigma, d_sigma, k):
     if torque is not None:
         d = 1.0 + k * sigma[torque] / m0
         dlog_m0 = np.zeros(n_par)
-        for name in M0_PARAMETERS:
-            j = names.index(name)
-            dlog_m0[j] = 1.0 / base[j]
+        rows = _m0_rows(names)
+        dlog_m0[rows] = 1.0 / base[rows]
         dd = k / m0 * (d_sigma[torque] - sigma[torque][:, None] * dlog_m0[None, :])
         ed = values * dd / d[:, None]
     return SensitivityResult(
         speeds=speeds, parameters=names, values=values, units=units, outputs=outputs, sigma=sigma,
         d_sigma=d_sigma, elasticity=elasticity, k=k, mean_shaft_torque=float(m0), dynamic_factor=d,
         d_dynamic_factor=dd, elasticity_dynamic_factor=ed)
+
+
+@functools.lru_cache(maxsize=32)
+def _m0_rows(names):
+    """The rows of :data:`M0_PARAMETERS` in ``names``."""
+    return [names.index(name) for name in M0_PARAMETERS]
 
 
 def _steps(base):

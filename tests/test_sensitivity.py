@@ -393,6 +393,30 @@ def test_implausible_input_warns_as_analyze_does():
         sensitivity(default_scenario(), [160.0])
 
 
+def test_kept_checks_still_warn_and_refuse_on_every_call():
+    # What depends on the scenario alone is kept per Scenario object (its plausibility messages,
+    # the checked speeds): the warning is emitted again on each call, a bad speed refused again,
+    # a speed given as True (== 1.0, the same hash) not taken for 1.0.
+    import warnings
+
+    from railstoch import PlausibilityWarning
+
+    sc = default_scenario()
+    for _ in range(3):
+        with warnings.catch_warnings(record=True) as seen:
+            warnings.simplefilter("always")
+            res = sensitivity(sc, [160.0])
+        assert [w.category for w in seen] == [PlausibilityWarning]
+        res.speeds[0] = 0.0  # the result's own array: the kept speeds stay as they were
+        with pytest.raises(ParameterError, match="`speeds` must be <= 200"):
+            sensitivity(sc, [500.0])
+    sensitivity(sc, [1.0])
+    with pytest.raises(ParameterError, match="`speeds`"):
+        sensitivity(sc, (True,))
+    with pytest.warns(PlausibilityWarning):
+        assert sensitivity(sc, [160.0]).speeds.tolist() == [160.0]
+
+
 def test_zero_valued_parameter_has_a_derivative_and_zero_elasticity():
     # Under ideal torque control γ = 0: e = 0 by definition, ∂σ/∂γ is what to read.
     sc = default_scenario()
