@@ -62,7 +62,7 @@ from ._lyapunov import LyapunovSolver
 from ._validate import guarded, instance
 from ._warnings import PlausibilityWarning
 from .mechanics import state_matrices
-from .bogie import Bogie, bogie_delays, bogie_system
+from .bogie import BOGIE_FIELDS, Bogie, bogie_delays, bogie_system
 from .covariance import DEFAULT_RTOL
 from .loads import level
 from .parameters import SECTIONS, check_speed, parameter_table, scenario_plausibility
@@ -1320,9 +1320,9 @@ def _batched_gramians(A, B, C):
 
 # -- the bogie: two or more wheelsets over one track, exact delays ------------------------------------------
 
-#: Units of the bogie's parameters (the fields of :class:`~railstoch.Bogie` but the count).
-BOGIE_UNITS = {"wheelset_spacing": "m", "frame_mass": "kg", "frame_pitch_inertia": "kg m²",
-               "secondary_stiffness": "N/m", "secondary_damping": "N s/m"}
+#: Units of the bogie's parameters (the fields of :class:`~railstoch.Bogie` but the count), from
+#: :data:`railstoch.bogie.BOGIE_FIELDS`.
+BOGIE_UNITS = {name.partition(".")[2]: unit for name, unit in BOGIE_FIELDS.items()}
 
 #: Relative step of the central differences of the bogie's matrices [-]. Its builder works
 #: in float arrays (no complex step); the matrices are affine or quadratic in each parameter
