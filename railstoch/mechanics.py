@@ -45,9 +45,9 @@ from __future__ import annotations
 
 import dataclasses
 import inspect
+import math
 
 import control as ct
-
 import numpy as np
 
 from ._errors import SignalError
@@ -74,11 +74,14 @@ def stack_matrix(rows):
     (2, 1, 2)
     """
     # Real entries give float64; complex ones (a complex-step derivative) keep their imaginary part.
-    values = [np.asarray(e) for row in rows for e in row]
+    # The entries that are the Python float +0.0 are left as np.zeros has them (+0.0, bit for bit
+    # what their assignment would give, in a real or a complex matrix): the rest are assigned.
     width = len(rows[0])
-    out = np.empty((*np.broadcast_shapes(*(v.shape for v in values)), len(rows), width),
-                   dtype=np.result_type(float, *values))
-    for k, value in enumerate(values):
+    entries = [(k, np.asarray(e)) for k, e in enumerate(e for row in rows for e in row)
+               if not (type(e) is float and e == 0.0 and math.copysign(1.0, e) > 0)]
+    out = np.zeros((*np.broadcast_shapes(*(v.shape for _, v in entries)), len(rows), width),
+                   dtype=np.result_type(float, *(v for _, v in entries)))
+    for k, value in entries:
         out[..., k // width, k % width] = value  # broadcast on assignment, one entry at a time
     return out
 
@@ -98,7 +101,9 @@ def cyclic_coordinates(stiffness, cq):
     [1]
     """
     stiffness, cq = np.asarray(stiffness), np.asarray(cq)
-    return [i for i in range(stiffness.shape[-1]) if not np.any(stiffness[..., :, i]) and not np.any(cq[..., :, i])]
+    n = stiffness.shape[-1]
+    used = np.any(stiffness.reshape(-1, n), axis=0) | np.any(cq.reshape(-1, n), axis=0)  # (all cases, all rows)
+    return np.flatnonzero(~used).tolist()
 
 
 def state_matrices(data):
@@ -127,20 +132,23 @@ def state_matrices(data):
     """
     mass, damping, stiffness, input_matrix, cq, cv, ca, d = (np.asarray(data[key]) for key in MATRICES)
     n = mass.shape[-1]
-    kept = [i for i in range(n) if i not in cyclic_coordinates(stiffness, cq)]
+    cyclic = cyclic_coordinates(stiffness, cq)
+    kept = [i for i in range(n) if i not in cyclic]
     k = len(kept)
-    batch = np.broadcast_shapes(*(m.shape[:-2] for m in (mass, damping, stiffness, input_matrix, cq, cv, ca, d)))
+    shapes = {m.shape[:-2] for m in (mass, damping, stiffness, input_matrix, cq, cv, ca, d)}
+    batch = shapes.pop() if len(shapes) == 1 else np.broadcast_shapes(*shapes)
     dtype = np.result_type(mass, damping, stiffness, input_matrix, float)  # complex-step safe
     minv = np.linalg.inv(mass)
+    ca_minv = ca @ minv  # (the left factor of ca M⁻¹ X, formed once)
     A = np.zeros((*batch, k + n, k + n), dtype=dtype)
     A[..., np.arange(k), k + np.array(kept, dtype=int)] = 1.0
     A[..., k:, :k] = -(minv @ stiffness)[..., :, kept]
     A[..., k:, k:] = -minv @ damping
     B = np.concatenate([np.zeros((*batch, k, input_matrix.shape[-1]), dtype=dtype),
                         np.broadcast_to(minv @ input_matrix, (*batch, n, input_matrix.shape[-1]))], axis=-2)
-    C = np.concatenate([np.broadcast_to((cq - ca @ minv @ stiffness)[..., :, kept], (*batch, cq.shape[-2], k)),
-                        np.broadcast_to(cv - ca @ minv @ damping, (*batch, cq.shape[-2], n))], axis=-1)
-    D = np.broadcast_to(d + ca @ minv @ input_matrix, (*batch, *d.shape[-2:])).copy()
+    C = np.concatenate([np.broadcast_to((cq - ca_minv @ stiffness)[..., :, kept], (*batch, cq.shape[-2], k)),
+                        np.broadcast_to(cv - ca_minv @ damping, (*batch, cq.shape[-2], n))], axis=-1)
+    D = np.broadcast_to(d + ca_minv @ input_matrix, (*batch, *d.shape[-2:])).copy()
     states = [data["coordinates"][i] for i in kept] + list(data["velocities"])
     return A, B, C, D, states
 
