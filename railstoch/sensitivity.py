@@ -65,7 +65,7 @@ from .mechanics import state_matrices
 from .bogie import BOGIE_FIELDS, Bogie, bogie_delays, bogie_system
 from .covariance import DEFAULT_RTOL
 from .loads import level
-from .parameters import SECTIONS, check_speed, parameter_table, scenario_plausibility
+from .parameters import SECTIONS, SPEED_META, check_speed, parameter_table, scenario_plausibility, value_message
 from .scenario import Scenario
 from .spectra import RationalSpectrum, _poly_roots
 from .system import explain_instability
@@ -1116,14 +1116,10 @@ def _checked_speeds(speeds):
     return speeds
 
 
-#: Plausibility message lists kept per scenario, one per set of speeds [-].
-MESSAGES_KEPT = 8
-
-
 class _Prepared:
     """What :func:`sensitivity` derives from a scenario alone: the factored spectrum, the
     parameter table (names, units, values), the contact, the checked speeds of its own and
-    the plausibility messages per set of speeds."""
+    the plausibility messages of its sections."""
 
     def __init__(self, scenario):
         self.scenario = weakref.ref(scenario)
@@ -1135,7 +1131,7 @@ class _Prepared:
         self.base.setflags(write=False)
         self.hertz = scenario.track.contact_stiffness is not None
         self._speeds = None
-        self._messages = collections.OrderedDict()
+        self._messages = None
 
     @property
     def speeds(self):
@@ -1146,17 +1142,12 @@ class _Prepared:
         return self._speeds
 
     def messages(self, speeds):
-        """``scenario_plausibility(scenario, speeds)``, kept per set of speeds."""
-        key = speeds.tobytes()
-        with _speeds_lock:
-            found = self._messages.get(key)
-        if found is None:
-            found = tuple(scenario_plausibility(self.scenario(), speeds))
-            with _speeds_lock:
-                self._messages[key] = found
-                while len(self._messages) > MESSAGES_KEPT:
-                    self._messages.popitem(last=False)
-        return found
+        """``scenario_plausibility(scenario, speeds)``: the scenario's own messages kept, that of
+        the speeds' range formed anew (as scenario_plausibility forms it)."""
+        if self._messages is None:
+            self._messages = tuple(scenario_plausibility(self.scenario(), ()))  # (no speeds: the sections')
+        message = value_message("speeds", float(speeds.min()), float(speeds.max()), SPEED_META)
+        return (*self._messages, message) if message else self._messages
 
 
 #: The prepared parts of each scenario, by the Scenario object (compared by identity: a

@@ -415,6 +415,16 @@ def test_kept_checks_still_warn_and_refuse_on_every_call():
         sensitivity(sc, (True,))
     with pytest.warns(PlausibilityWarning):
         assert sensitivity(sc, [160.0]).speeds.tolist() == [160.0]
+    # The kept messages of the sections and that of the speeds' range formed anew: those of
+    # scenario_plausibility, for plausible and implausible sections and speeds.
+    from railstoch.parameters import scenario_plausibility
+
+    module = importlib.import_module("railstoch.sensitivity")
+    odd = sc.replace(vehicle=dataclasses.replace(sc.vehicle, sprung_mass=4e5))
+    for scenario in (sc, odd):
+        for speeds in ([30.0], [0.6, 160.0], [120.0, 20.0]):
+            speeds = np.array(speeds)
+            assert list(module._prepare(scenario).messages(speeds)) == scenario_plausibility(scenario, speeds)
 
 
 def test_zero_valued_parameter_has_a_derivative_and_zero_elasticity():
