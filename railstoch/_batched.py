@@ -37,6 +37,7 @@ __all__ = [
     "block_transfer",
     "polymul",
     "h2_integral",
+    "ratio_bound",
 ]
 
 
@@ -313,11 +314,190 @@ def _expand(P, b, d, c, n_cases, absolute):
     return den, nums
 
 
+#: The unit roundoff u = 2⁻⁵³ with a margin of 1 % [-], for the running bounds: it covers the
+#: products of (1 + u) factors of the first-order terms (u² ≈ 1e-32 relative) many times over.
+_U1 = 1.01 * np.finfo(float).eps / 2
+
+
+#: Grid points per decade of frequency for :func:`ratio_bound` [-]: neighbouring points a ratio
+#: 1.0116 apart, so that the second-order remainder of the enclosure is 0.5·0.0116²·d(d-1) ≈ 3e-3
+#: (degree d = 7) of Σ|p_j|ω^j: the enclosure holds down to |p(iω)| of that size, i.e. through
+#: resonances of a damping ratio of a few 1e-3.
+RATIO_POINTS_PER_DECADE = 200
+
+#: The frequency range of :func:`ratio_bound` reaches this factor beyond the root bounds [-]:
+#: past it the ratio's tails are monotone and bounded in closed form.
+RATIO_TAIL = 8.0
+
+
+def _first_last(nonzero):
+    """Index of the first and of the last True row of each column (rows, -1 where none)."""
+    rows = np.arange(nonzero.shape[0])[:, None]
+    first = np.where(nonzero, rows, nonzero.shape[0]).min(axis=0)
+    last = np.where(nonzero, rows, -1).max(axis=0)
+    return first, last
+
+
+def _root_bounds(poly):
+    """Fujiwara's bounds ``(lo, hi)`` of the magnitudes of the nonzero roots of each column."""
+    m, d = _first_last(poly != 0)
+    cols = np.arange(poly.shape[1])
+    j = np.arange(poly.shape[0])[:, None]
+    aps = np.abs(poly)
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        pm = aps[np.minimum(m, poly.shape[0] - 1), cols]
+        pd = aps[np.maximum(d, 0), cols]
+        above = (j < d) & (j >= m)
+        below = (j > m) & (j <= d)
+        hi = 2 * np.max(np.where(above, (aps / pd) ** (1.0 / np.where(above, d - j, 1)), 0.0), axis=0)
+        lo = 0.5 / np.max(np.where(below, (aps / pm) ** (1.0 / np.where(below, j - m, 1)), 0.0), axis=0)
+    return lo[d > m], hi[d > m]
+
+
+def frequency_grid(*polys):
+    """The logarithmic grid [rad/s] of :func:`enclose` for the polynomials ``polys``: from
+    :data:`RATIO_TAIL` times below the smallest of Fujiwara's lower root bounds to as far
+    above the largest upper bound, :data:`RATIO_POINTS_PER_DECADE` points per decade."""
+    bounds = [_root_bounds(p) for p in polys]
+    lo = np.concatenate([b[0] for b in bounds])
+    hi = np.concatenate([b[1] for b in bounds])
+    lo, hi = lo[np.isfinite(lo) & (lo > 0)], hi[np.isfinite(hi) & (hi > 0)]
+    low = (lo.min() if lo.size else 1.0) / RATIO_TAIL
+    high = (hi.max() if hi.size else 1.0) * RATIO_TAIL
+    high = max(high, low * 10)
+    points = int(math.ceil(math.log10(high / low) * RATIO_POINTS_PER_DECADE)) + 1
+    return np.geomspace(low, high, points)
+
+
+def enclose(uppers, poly, grid):
+    r"""Bounds of :math:`U(\omega)` (each of ``uppers``, non-negative coefficients) from above and
+    of :math:`|p(i\omega)|` from below, on every interval of ``grid`` and beyond its ends.
+
+    All (L, N) ascending, divided by the largest :math:`|p_j|` of their column (ratios of
+    them are unchanged). On :math:`[\omega_a, \omega_b]`: :math:`U \le U(\omega_b)` and
+    :math:`|p(i\omega)| \ge \min_{0 \le t \le h}|p(i\omega_a) + i t p'(i\omega_a)|
+    - h^2 \max|p''|/2` with :math:`|p''| \le \sum_j j(j-1)|p_j|\omega_b^{j-2}` (Taylor with
+    remainder, :math:`h = \omega_b - \omega_a`), less the rounding of the evaluation. Beyond
+    :math:`\omega_{\max}`: :math:`U(\omega) \le U(\omega_{\max})(\omega/\omega_{\max})^{d_U}`
+    and :math:`|p(i\omega)| \ge (\omega/\omega_{\max})^{d}(|p_d|\omega_{\max}^d -
+    \sum_{j<d}|p_j|\omega_{\max}^j)`; below :math:`\omega_{\min}` the same with the lowest
+    orders. Returns ``(ups, low)``: dicts with ``"mid"`` (intervals, N), ``"hi"``, ``"lo"`` (N,)
+    and the orders ``"d"`` (degree) and ``"m"`` (lowest order).
+    """
+    length = max([poly.shape[0]] + [u.shape[0] for u in uppers])
+    count = poly.shape[1]
+
+    def padded(q):
+        out = np.zeros((length, count))
+        out[:q.shape[0]] = q
+        return out
+
+    norm = np.max(np.abs(poly), axis=0)
+    norm = np.where(norm > 0, norm, 1.0)
+    p = padded(poly) / norm
+    aps = np.abs(p)
+    m, d = _first_last(p != 0)
+    xa, xb = grid[:-1, None], grid[1:, None]
+    h = xb - xa
+    ends = grid[[0, -1]][:, None]
+    with np.errstate(over="ignore", invalid="ignore", divide="ignore", under="ignore"):
+        z0 = np.zeros((xa.shape[0], count), complex)
+        z1 = np.zeros_like(z0)
+        ia = 1j * xa
+        for k in range(length - 1, -1, -1):
+            z1 = z1 * ia + z0
+            z0 = z0 * ia + p[k]
+        z1 = 1j * z1  # d/dω of p(iω)
+        a0 = np.zeros((xb.shape[0], count))
+        a1 = np.zeros_like(a0)
+        a2 = np.zeros_like(a0)  # Σ|p_j| x^j, its derivative and half its second derivative at x_b
+        for k in range(length - 1, -1, -1):
+            a2 = a2 * xb + a1
+            a1 = a1 * xb + a0
+            a0 = a0 * xb + aps[k]
+        tstar = np.clip(-(z0.real * z1.real + z0.imag * z1.imag) / (np.abs(z1) ** 2), 0.0, h)
+        tstar = np.where(np.isfinite(tstar), tstar, 0.0)
+        gamma = 4 * length * _U1
+        mid = np.abs(z0 + tstar * z1) - h * h * a2 - gamma * (a0 + h * a1) * (1 + 2 * length)
+        # The tails: |p_d| x^d − Σ_{j<d} |p_j| x^j at ω_max, |p_m| x^m − Σ_{j>m} |p_j| x^j at ω_min.
+        j = np.arange(length)[:, None]
+        pw_hi, pw_lo = ends[1] ** j, ends[0] ** j
+        top = aps[np.maximum(d, 0), np.arange(count)]
+        bottom = aps[np.minimum(m, length - 1), np.arange(count)]
+        hi = (top * ends[1] ** d - np.sum(np.where(j < d, aps * pw_hi, 0.0), axis=0)) * (1 - gamma)
+        lo = (bottom * ends[0] ** m - np.sum(np.where(j > m, aps * pw_lo, 0.0), axis=0)) * (1 - gamma)
+        low = {"mid": mid, "hi": hi, "lo": lo, "d": d, "m": m}
+        ups = []
+        for upper in uppers:
+            u = padded(upper) / norm
+            mu, du = _first_last(u != 0)
+            value = np.zeros((xb.shape[0], count))
+            for k in range(length - 1, -1, -1):
+                value = value * xb + u[k]
+            factor = 1 + gamma
+            ups.append({"mid": value * factor, "hi": np.sum(u * pw_hi, axis=0) * factor,
+                        "lo": np.sum(u * pw_lo, axis=0) * factor, "d": du, "m": mu,
+                        "zero": du < 0})
+    return ups, low
+
+
+def sup_ratio(terms, lows):
+    r"""An upper bound of :math:`\sup_{\omega>0} \sum_t \prod_i U_{t,i}(\omega) / \prod_i
+    |p_i(i\omega)|` per column, from the enclosures of :func:`enclose` on one grid (``terms``:
+    a list of lists of ``ups``, each aligned with ``lows``). ``inf`` where an enclosure fails
+    (a :math:`|p_i|` not bounded away from 0) or the ratio is unbounded at 0 or ∞."""
+    with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
+        den = {key: np.prod([low[key] for low in lows], axis=0) for key in ("mid", "hi", "lo")}
+        ok_den = {key: np.all([low[key] > 0 for low in lows], axis=0) for key in ("mid", "hi", "lo")}
+        num = {key: np.sum([np.prod([u[key] for u in term], axis=0) for term in terms], axis=0)
+               for key in ("mid", "hi", "lo")}
+        d_den = np.sum([low["d"] for low in lows], axis=0)
+        m_den = np.sum([low["m"] for low in lows], axis=0)
+        zero = [np.any([u["zero"] for u in term], axis=0) for term in terms]  # a term that vanishes
+        d_num = np.max([np.where(z, -1, np.sum([u["d"] for u in term], axis=0)) for z, term in zip(zero, terms)],
+                       axis=0)
+        m_num = np.min([np.where(z, 10**6, np.sum([u["m"] for u in term], axis=0))
+                        for z, term in zip(zero, terms)], axis=0)
+        mid = np.where(ok_den["mid"], num["mid"] / den["mid"], np.inf)
+        mid = np.where(np.isnan(mid), np.inf, mid)
+        tails = [np.where(ok_den[key] & cond, num[key] / den[key], np.inf)
+                 for key, cond in (("hi", d_num <= d_den), ("lo", m_num >= m_den))]
+        result = np.maximum(np.max(mid, axis=0), np.maximum(*tails)) * (1 + 1e-12)
+    result = np.where(np.isnan(result), np.inf, result)
+    return np.where(d_num < 0, 0.0, result)
+
+
+def ratio_bound(upper, poly):
+    r"""An upper bound of :math:`\sup_{\omega > 0} U(\omega)/|p(i\omega)|` per column.
+
+    ``upper`` (L, N) are the coefficients of :math:`U` (non-negative), ``poly`` those of
+    :math:`p`, ascending: :func:`sup_ratio` of the enclosure (:func:`enclose`) on the grid of
+    :func:`frequency_grid`. Rigorous, not sampled; ``inf`` where the enclosure fails
+    (:math:`p` has a zero on or too close to the imaginary axis, or :math:`U` is of lower
+    order at 0 or of higher degree than :math:`p`).
+
+    Examples
+    --------
+    :math:`\sup \omega/|i\omega + 1| = 1` (approached as :math:`\omega \to \infty`; the
+    tail bound at :math:`8\cdot2 = 16` times the root is :math:`1/(1 - 1/16)`):
+
+    >>> import numpy as np
+    >>> bound = ratio_bound(np.array([[0.0], [1.0]]), np.array([[1.0], [1.0]]))[0]
+    >>> bool(1.0 <= bound <= 16 / 15 * (1 + 1e-9))
+    True
+    """
+    ups, low = enclose([upper], poly, frequency_grid(poly))
+    return sup_ratio([[ups[0]]], [low])
+
+
 # -- step 3: the H2 integral ----------------------------------------------------------------------
 
 
-def h2_integral(num, den):
+def h2_integral(num, den, bound=False):
     r"""Batched :math:`I = \frac{1}{2\pi}\int_{-\infty}^{\infty}|b(i\omega)/a(i\omega)|^2 d\omega`.
+
+    ``num`` may also be (k, n, N): k numerators over the same denominators, whose recursion
+    then runs once; the integrals (and bounds) are then (k, N).
 
     Åström's algorithm (K. J. Åström, *Introduction to Stochastic Control Theory*,
     Academic Press 1970, ch. 5, sec. 2): with :math:`a` of degree :math:`n` and
@@ -338,11 +518,29 @@ def h2_integral(num, den):
     :math:`a` is Hurwitz exactly when every :math:`a^k_1 > 0` (with :math:`a_0 > 0`),
     the first column of the Routh table.
 
+    With ``bound=True`` a third array is returned: a bound [-] of the relative error of
+    :math:`\sqrt{I}` that the rounding of the numerator recursion (:math:`\beta_k`,
+    :math:`b^{k-1}`) and of the sum causes, computed alongside (running error analysis,
+    Higham sec. 3.3): each :math:`b^k_i` carries :math:`e_i \ge |\hat b^k_i - b^k_i|`, with
+    :math:`e_\beta = e_0/a_1 + u|\hat\beta|` and :math:`e' = e + a_j(e_\beta + u|\hat\beta|)
+    + u|\hat b'|` for an updated entry, and
+    :math:`|\hat I - I| \le \sum_k (2|\hat\beta_k| + e_{\beta_k})e_{\beta_k}/(2\alpha_k)
+    + (n+3)u\hat I`. The denominator recursion needs no such bound: for a Hurwitz
+    :math:`a` every Routh entry is positive, so that each computed step is the exact step
+    of its input with :math:`a^k_0` and the updated :math:`a^k_{2j}` moved by at most
+    :math:`u(1+2u)` of themselves, and the inverse step (:math:`c_0 = \alpha c_1`,
+    :math:`c_{2j} = a'_{2j-1} + \alpha a'_{2j}`) adds positive terms only: the computed
+    recursion is the exact one of a denominator :math:`\tilde a` with
+    :math:`|\tilde a_j - a_j| \le 1.01\,n u\,a_j` (``docs/studies.md``), whose effect the
+    caller bounds. The a-values above are those of :math:`\tilde a`, exact.
+
     Returns
     -------
     integral : ndarray (N,)
         NaN where ``den`` is not Hurwitz.
     stable : ndarray of bool (N,)
+    relative : ndarray (N,), only with ``bound=True``
+        ``inf`` where the bound does not hold (unstable, or the error could reach ``I``).
 
     Examples
     --------
@@ -356,23 +554,55 @@ def h2_integral(num, den):
     N = den.shape[1]
     a = np.zeros((n + 2, N))
     a[:n + 1] = den[::-1]
-    b = np.array(num[::-1], dtype=float)
+    several = num.ndim == 3  # several numerators over the same denominator: (k, n, N)
     sign = np.where(a[0] < 0, -1.0, 1.0)
     a *= sign
     stable = a[0] > 0
-    total = np.zeros(N)
+    # In place: a step drops the first row (a^{k-1}_j = a^k_{j+1}) and updates every other one
+    # of the rest, so that the rows are views of one array (a[k + 1] is the zero padding row).
+    b = np.array(num[..., ::-1, :] if several else num[::-1], dtype=float)
+    if several:
+        b = np.ascontiguousarray(np.moveaxis(b, 0, 1))  # rows first: b[i] is (k, N)
+    if bound:
+        e = np.zeros_like(b)  # bounds of |b̂ - b| (the exact recursion on the same a, see below)
+        e_betas = []
+    alphas, betas = [], []
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
         for k in range(n, 0, -1):
             a1 = a[1]
             stable &= a1 > 0
             alpha = a[0] / a1
             beta = b[0] / a1
-            total += beta * beta / (2 * alpha)
-            new_a = np.zeros((k + 1, N))
-            new_a[:k] = a[1:k + 1]
-            new_a[1:k:2] -= alpha * a[3:k + 2:2]
-            new_b = b[1:k].copy()
-            new_b[1::2] -= beta * a[3:k + 1:2]
-            a, b = new_a, new_b
-    stable &= np.isfinite(total)
-    return np.where(stable, total, np.nan), stable
+            alphas.append(alpha)
+            betas.append(beta)
+            if bound:
+                abs_beta = np.abs(beta)
+                e_beta = e[0] / a1 + _U1 * abs_beta
+                e_betas.append(e_beta)
+            if k > 1:
+                a[2:k + 1:2] -= alpha * a[3:k + 2:2]
+            if k > 2:
+                odd = a[3:k + 1:2, None, :] if several else a[3:k + 1:2]
+                b[2:k:2] -= beta * odd
+                if bound:
+                    e[2:k:2] += odd * (e_beta + _U1 * abs_beta) + _U1 * np.abs(b[2:k:2])
+            a, b = a[1:], b[1:k]
+            if bound:
+                e = e[1:k]
+        alpha = np.array(alphas)
+        beta = np.array(betas)
+        if several:
+            alpha = alpha[:, None, :]
+        total = np.sum(beta * beta / alpha, axis=0) * 0.5
+        if bound:
+            e_beta = np.array(e_betas)
+            # |Î - I| ≤ Σ (2|β̂| + e_β) e_β / (2α) + γ_{n+3} Î (n + 3 roundings of a sum of
+            # positive terms of three operations each)
+            error = np.sum((2 * np.abs(beta) + e_beta) * e_beta / alpha, axis=0) * 0.5 + (n + 3) * _U1 * total
+            relative = np.where(error < total, 0.5 * error / (total - error), np.inf)
+    first = total[0] if several else total
+    stable &= np.isfinite(first)  # (the first numerator's: the others are bounds of the caller's)
+    integral = np.where(stable, total, np.nan)
+    if not bound:
+        return integral, stable
+    return integral, stable, np.where(stable, relative, np.inf)

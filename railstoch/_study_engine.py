@@ -101,7 +101,21 @@ def _log_root_scale(poly):
     return value, poly.shape[0] - 1
 
 
-def _sigma_of(num_parts, den, log_gain, omega_ref, reverse_from=None):
+def _numerator(num_parts, n):
+    """The product of the numerator factors as n rows (ascending), and whether it has a direct
+    term (a coefficient of degree ≥ n above :data:`DIRECT_TERM_RTOL` of the largest)."""
+    num = num_parts[0]
+    for part in num_parts[1:]:
+        num = _batched.polymul(num, part)
+    if num.shape[0] > n:
+        extra = np.max(np.abs(num[n:]), axis=0)
+        direct = extra > DIRECT_TERM_RTOL * np.max(np.abs(num), axis=0)
+        return num[:n], direct
+    direct = np.zeros(num.shape[1], dtype=bool)
+    return np.concatenate([num, np.zeros((n - num.shape[0], num.shape[1]))], axis=0), direct
+
+
+def _sigma_of(num_parts, den, log_gain, omega_ref, reverse_from=None, bound=False):
     """σ of the product of scaled polynomial factors over ``den`` (the product of the
     scaled denominators); ``inf`` for a direct term.
 
@@ -110,26 +124,68 @@ def _sigma_of(num_parts, den, log_gain, omega_ref, reverse_from=None):
     The columns from ``reverse_from`` on are evaluated from the coefficient-reversed
     polynomials, :math:`I(b, a) = I(s^{n-1}b(1/s), s^n a(1/s))`.
     """
-    num = num_parts[0]
-    for part in num_parts[1:]:
-        num = _batched.polymul(num, part)
     n = den.shape[0] - 1
-    if num.shape[0] > n:
-        extra = np.max(np.abs(num[n:]), axis=0)
-        direct = extra > DIRECT_TERM_RTOL * np.max(np.abs(num), axis=0)
-        num = num[:n]
-    else:
-        direct = np.zeros(num.shape[1], dtype=bool)
-        num = np.concatenate([num, np.zeros((n - num.shape[0], num.shape[1]))], axis=0)
+    num, direct = _numerator(num_parts, n)
     if reverse_from is not None:
         m = reverse_from
         num = np.concatenate([num[:, :m], num[::-1, m:]], axis=1)
         den = np.concatenate([den[:, :m], den[::-1, m:]], axis=1)
-    integral, stable = _batched.h2_integral(num, den)
+    out = _batched.h2_integral(num, den, bound=bound)
+    integral, stable = out[0], out[1]
     with np.errstate(over="ignore", invalid="ignore"):
         sigma = np.sqrt(integral * omega_ref) * np.exp(log_gain)
     sigma = np.where(direct & stable, np.inf, sigma)
-    return sigma, stable
+    return (sigma, stable, out[2]) if bound else (sigma, stable)
+
+
+def _distinct(polys, inverse):
+    """The distinct columns of the polynomials ``polys`` (taken together) and the index that
+    spreads them back, composed with ``inverse`` (``None``: one column per combination)."""
+    stacked = np.concatenate(polys, axis=0)
+    distinct, back = np.unique(stacked, axis=1, return_inverse=True)
+    back = back.ravel()
+    rows = np.cumsum([0] + [q.shape[0] for q in polys])
+    return [distinct[a:b] for a, b in zip(rows[:-1], rows[1:])], back if inverse is None else back[inverse]
+
+
+def _second_pass_estimate(first, second, stable, stable_second):
+    """The error estimate [-] of the first evaluation from the second (perturbed) one: the largest
+    relative change of a σ, ``inf`` where the perturbation changes the stability verdict, plus
+    :data:`RECURSION_RTOL`; NaN for the unstable cases."""
+    error = np.zeros(len(stable))
+    for key, one in first.items():
+        two = second[key]
+        both_inf = np.isinf(one) & np.isinf(two)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            rel = np.abs(two - one) / np.abs(one)
+        # 0/0 (an output that is identically zero in both) is exact; any other
+        # non-finite ratio (a zero, NaN or a one-sided inf) is no estimate at all.
+        rel = np.where(both_inf | ((one == 0) & (two == 0)), 0.0, rel)
+        rel = np.where(np.isfinite(rel), rel, np.inf)
+        error = np.maximum(error, rel)
+    # A perturbation within the rounding bounds that changes the stability verdict:
+    # the case is on the stability boundary as far as the fast route can tell.
+    error = np.where(stable_second, error, np.inf)
+    return np.where(stable, error + RECURSION_RTOL, np.nan)
+
+
+#: Cases per parameter combination [-] from which the first evaluation is certified by its bound
+#: (:meth:`_Engine._first_pass_bound`) and the second one runs only where it does not certify:
+#: the bound's speed-independent factors cost about as much per combination as the second
+#: evaluation of ~30 cases (a frequency grid per block polynomial, :func:`_batched.ratio_bound`).
+CERTIFY_CASES = 32
+
+#: The first pass of a chunk (:data:`BATCH` cases) that certifies less than this share of its cases
+#: [-] leaves the bound out of the chunk's further passes, which then run both evaluations side
+#: by side: where the block polynomials cancel (a stiff Hertz contact), the bound, which cannot
+#: see that the cancellation is exact, certifies few cases and would only add its cost.
+CERTIFY_SHARE = 0.5
+
+#: The first-pass bound certifies a case where it is below FAST_RTOL / CERTIFY_SAFETY [-]. The bound
+#: is an upper bound of the error of the polynomial route from the block matrices; the factor 2
+#: covers what it does not see: the rounding of the state-space realisation that the exact
+#: route and the 40-digit references solve (the inverse of M in its A), measured below 1e-13.
+CERTIFY_SAFETY = 2.0
 
 
 #: Laplace scaling of the second evaluation relative to the first [-]: not a power of 2,
@@ -477,9 +533,10 @@ class _Engine:
         else:
             first, inverse = np.zeros(1, dtype=np.intp), np.zeros(n, dtype=np.intp)
         sub = {name: a[first] for name, a in p.items()}
-        return self._blocks(sub, len(first)), inverse
+        certify = self.guard and len(first) * CERTIFY_CASES <= n
+        return self._blocks(sub, len(first), certify), inverse
 
-    def _blocks(self, p, n):
+    def _blocks(self, p, n, certify=False):
         """Block arrays and the per-combination polynomials of the cases ``p`` (``n`` of them)."""
         vert, vinv, vkey = self.vertical.arrays(p, n)
         drv, dinv, dkey = self.drive.arrays(p, n)
@@ -487,6 +544,7 @@ class _Engine:
         dv, nv, dv_abs, nv_abs = self.vertical.polynomials(vert, vkey, vpowers, self.vertical_wanted, self.guard)
         dd, nd, dd_abs, nd_abs = self.drive.polynomials(drv, dkey, (None,) * len(self.drive.inputs),
                                                         self.drive_wanted or [self.drive.outputs[0]], self.guard)
+        raw = dv, dv_abs, dd, dd_abs, nv_abs, nd_abs  # of the distinct blocks
         dv, dv_abs = _spread(dv, vinv), _spread(dv_abs, vinv)
         dd, dd_abs = _spread(dd, dinv), _spread(dd_abs, dinv)
         nv = {y: _spread(q[0], vinv) for y, q in nv.items()}
@@ -514,7 +572,83 @@ class _Engine:
                         total = term if total is None else _batched._polyadd(total, term)
                     nums[y] = total
             passes.append((dens, nums))
-        return {"vert": vert, "vinv": vinv, "drv": drv, "dinv": dinv, "passes": passes}
+        out = {"vert": vert, "vinv": vinv, "drv": drv, "dinv": dinv, "passes": passes}
+        if certify:
+            out["ratios"] = self._ratios(raw, vinv, dinv, sizes)
+        return out
+
+    def _ratios(self, raw, vinv, dinv, sizes):
+        r"""Per parameter combination, the speed-independent factors of the first-pass bound
+        (docs/studies.md, "The first-pass bound"): for each level's denominator
+        :math:`Δ`, ``(γ, S)`` with :math:`|Δ^*(iω) - Δ(iω)| \le γ S |Δ(iω)|` for every ω,
+        and for each wanted output, ``(γ, S)`` with :math:`|N^* - N| \le γ \bar N`
+        coefficient by coefficient and :math:`S \ge \sup_ω \bar N(ω)/|Δ(iω)|` (Δ of the
+        output's level). Each S is a product of the sups of the distinct blocks
+        (:func:`railstoch._batched.ratio_bound`), spread to the combinations."""
+        gv, gd = sizes
+        u = _batched._U1
+        dv, dv_abs, dd, dd_abs, nv_abs, nd_abs = raw
+        grid = _batched.frequency_grid(dv, dd)
+        vertical_names = list(dict.fromkeys(
+            [x for x in self.drive.inputs if self.drive_wanted] + [y for y in self.wanted if y in self.vertical.outputs]))
+        drive_names = [(y, j) for y in self.drive_wanted for j in range(len(self.drive.inputs))]
+
+        def spread(enclosure, inverse):
+            return {key: (value if inverse is None else value[..., inverse]) for key, value in enclosure.items()}
+
+        (dv, dv_abs, *vertical_bars), vinv = _distinct([dv, dv_abs] + [nv_abs[x][0] for x in vertical_names], vinv)
+        ups, low_v = _batched.enclose([dv_abs] + vertical_bars, dv, grid)
+        low_v = spread(low_v, vinv)
+        bar_v, up_v = spread(ups[0], vinv), {x: spread(q, vinv) for x, q in zip(vertical_names, ups[1:])}
+        (dd, dd_abs, *drive_bars), dinv = _distinct([dd, dd_abs] + [nd_abs[y][j] for y, j in drive_names], dinv)
+        ups, low_d = _batched.enclose([dd_abs] + drive_bars, dd, grid)
+        low_d = spread(low_d, dinv)
+        bar_d, up_d = spread(ups[0], dinv), {key: spread(q, dinv) for key, q in zip(drive_names, ups[1:])}
+        length = 2 * (dv.shape[0] + dd.shape[0])  # the rounding of the product Δ_v Δ_d
+        out = {"levels": {"vertical": (gv, _batched.sup_ratio([[bar_v]], [low_v])),
+                          "drive": (gv + gd + gv * gd + length * u,
+                                    _batched.sup_ratio([[bar_v, bar_d]], [low_v, low_d]))},
+               "numerators": {}}
+        for y in self.wanted:
+            if y in self.track_outputs:
+                continue
+            if y in self.drive.outputs:
+                # N̄_y = Σ_x N̄_{v,x} N̄_{d,y,x} over Δ_v Δ_d
+                terms = [[up_v[x], up_d[(y, j)]] for j, x in enumerate(self.drive.inputs)]
+                length = max(nv_abs[x][0].shape[0] for x in self.drive.inputs) + max(q.shape[0] for q in nd_abs[y])
+                gamma = gv + gd + gv * gd + 2 * (length + len(self.drive.inputs)) * u
+                out["numerators"][y] = (gamma, _batched.sup_ratio(terms, [low_v, low_d]))
+            else:
+                out["numerators"][y] = (gv, _batched.sup_ratio([[up_v[y]]], [low_v]))
+        return out
+
+    def track_norm(self, power):
+        r"""An upper bound of :math:`\sqrt{T_p}`, :math:`T_p = \frac{1}{2π}\int |H_1(iω)|^2 ω^{2p} dω`
+        [m²/s^{2p+1}·s^{2p}…] (the track filter at 1 m/s), so that :math:`\|H_v s^p\|_2 = v^p
+        \sqrt{T_p}`; ``inf`` where the integral diverges."""
+        cache = self.__dict__.setdefault("_track_norms", {})
+        if power not in cache:
+            num = np.concatenate([np.zeros(power), self.b1])
+            n = len(self.a1) - 1
+            if num.shape[0] > n:
+                value = math.inf if np.any(num[n:] != 0) else None
+                num = num[:n]
+            else:
+                value = None
+                num = np.concatenate([num, np.zeros(n - num.shape[0])])
+            if value is None:
+                integral, stable, relative = _batched.h2_integral(num[:, None], self.a1[:, None], bound=True)
+                value = math.sqrt(integral[0]) * (1 + relative[0]) * (1 + 1e-12) if stable[0] else math.inf
+            cache[power] = value
+        return cache[power]
+
+    def track_ratios(self):
+        r"""``(K_a, K_b)``: bounds of :math:`\sup_ω \sum_j|a_{1,j}|ω^j/|a_1(iω)|` and of the same for
+        :math:`b_1`, the track filter's share of the first-pass bound (speed-independent)."""
+        if getattr(self, "_track_ratios", None) is None:
+            self._track_ratios = tuple(float(_batched.ratio_bound(np.abs(q)[:, None], q[:, None])[0])
+                                       for q in (self.a1, self.b1))
+        return self._track_ratios
 
     def run(self, cases, prepared=None):
         n = len(cases["speed"])
@@ -524,8 +658,16 @@ class _Engine:
             index = None
         else:
             blocks, index = prepared
-        passes = [({key: _spread(q, index) for key, q in dens.items()}, {y: _spread(q, index) for y, q in nums.items()})
-                  for dens, nums in blocks["passes"]]
+        def spread(pass_, columns=None):
+            at = index if columns is None else (columns if index is None else index[columns])
+            return ({key: _spread(q, at) for key, q in pass_[0].items()},
+                    {y: _spread(q, at) for y, q in pass_[1].items()})
+
+        ratios = blocks.get("ratios")
+        if ratios is not None and blocks.get("certified_share", 1.0) < CERTIFY_SHARE:
+            ratios = None  # the bound certified too few cases of the chunk's first pass to pay
+        # (the second evaluation's polynomials are spread to the cases only where it runs)
+        passes = [spread(blocks["passes"][0]), spread(blocks["passes"][1]) if ratios is None else None]
         vpow = (1.0 / v)[None, :] ** np.arange(len(self.a1))[:, None]
         at = self.a1[:, None] * vpow
         bt = self.b1[:, None] * vpow[:len(self.b1)]
@@ -533,15 +675,53 @@ class _Engine:
         logs = [_log_root_scale(q) for q in (at, passes[0][0]["drive"])]
         log_ref = sum(x for x, _ in logs) / sum(d for _, d in logs)
         omega_0 = np.exp(np.where(np.isfinite(log_ref), log_ref, 0.0))
-        # Both evaluations side by side: the N cases, then the same N cases again for the
-        # second evaluation (perturbed, scaled by SECOND_SCALING, recursion reversed), so
-        # that every operation below runs once, on 2N columns.
-        (d1, n1), (d2, n2) = passes
-        dens_p = {key: np.concatenate([d1[key], d2[key]], axis=1) for key in d1}
-        nums_p = {y: np.concatenate([n1[y], n2[y]], axis=1) for y in n1}
-        omega_ref = np.concatenate([omega_0, omega_0 * SECOND_SCALING])
-        at, bt, log_v = np.concatenate([at, at], axis=1), np.concatenate([bt, bt], axis=1), np.log(v)
-        log_v = np.concatenate([log_v, log_v])
+        log_v = np.log(v)
+        d1, n1 = passes[0]
+        if ratios is None:
+            d2, n2 = passes[1]
+            # Both evaluations side by side: the N cases, then the same N cases again for the
+            # second evaluation (perturbed, scaled by SECOND_SCALING, recursion reversed), so
+            # that every operation below runs once, on 2N columns.
+            dens_p = {key: np.concatenate([d1[key], d2[key]], axis=1) for key in d1}
+            nums_p = {y: np.concatenate([n1[y], n2[y]], axis=1) for y in n1}
+            result, stable_now, _ = self._pass(
+                dens_p, nums_p, np.concatenate([at, at], axis=1), np.concatenate([bt, bt], axis=1),
+                np.concatenate([log_v, log_v]), np.concatenate([omega_0, omega_0 * SECOND_SCALING]), n)
+            first = {key: q[:n] for key, q in result.items()}
+            second = {key: q[n:] for key, q in result.items()}
+            stable, stable_second = stable_now[:n], stable_now[n:]
+            error = _second_pass_estimate(first, second, stable, stable_second)
+        else:
+            # The first evaluation with its bound; the second only for the cases it does not certify.
+            first, stable, bounds = self._pass(d1, n1, at, bt, log_v, omega_0, None, bound=True)
+            bound = self._first_pass_bound(first, bounds, ratios, index, v)
+            error = np.where(stable, bound, np.nan)
+            rest = np.flatnonzero(stable & ~(bound <= FAST_RTOL / CERTIFY_SAFETY))
+            if "certified_share" not in blocks:
+                blocks["certified_share"] = 1 - rest.size / n
+            if rest.size:
+                d2, n2 = spread(blocks["passes"][1], rest)
+                second, stable_second, _ = self._pass(d2, n2, at[:, rest], bt[:, rest], log_v[rest],
+                                                      omega_0[rest] * SECOND_SCALING, 0)
+                error[rest] = _second_pass_estimate({key: q[rest] for key, q in first.items()}, second,
+                                                    stable[rest], stable_second)
+        trusted = stable & (error <= FAST_RTOL)
+        if index is None:
+            blocks_of = ((blocks["vert"], blocks["vinv"]), (blocks["drv"], blocks["dinv"]))
+        else:  # the cases' combinations, through the chunk's index
+            blocks_of = tuple((blocks[b], index if blocks[i] is None else blocks[i][index])
+                              for b, i in (("vert", "vinv"), ("drv", "dinv")))
+        return first, stable, trusted, error, (v,) + blocks_of
+
+    def _pass(self, dens_p, nums_p, at, bt, log_v, omega_ref, reverse_from, bound=False):
+        """σ of the wanted outputs (and their derivatives) for the columns of ``dens_p``/``nums_p``
+        (the block polynomials), ``at``/``bt`` (the track filter's at each column's speed) and
+        ``omega_ref`` (the Laplace scaling); the columns from ``reverse_from`` on are evaluated
+        from the reversed polynomials. Returns ``(sigmas, stable, bounds)``; with ``bound=True``
+        ``bounds`` has, per output, ``(level, δ_recursion, Σ|log|, length of the denominator,
+        power of s)``: the running bound of the recursion and the size of the logarithms of
+        the gain."""
+        m = at.shape[1]
         lengths = [at.shape[0], bt.shape[0], dens_p["drive"].shape[0]] + [q.shape[0] for q in nums_p.values()]
         powers = _powers(omega_ref, max(lengths))
         at_s, lat = _scale(at, powers)
@@ -554,7 +734,9 @@ class _Engine:
             q, lq = _scale(dens_p[name], powers)
             den_of[name] = (_batched.polymul(at_s, q), lq)
         result = {}
+        bounds = {}
         stable_now = None
+        log_omega = np.log(omega_ref)
         for y in self.wanted:
             for deriv in (False, True):
                 if deriv and y not in self.derivative_outputs:
@@ -565,47 +747,74 @@ class _Engine:
                         else "drive")
                 den, lden = den_of[name]
                 log_gain = log_gain - lden
+                if bound:
+                    logs = np.abs(lbt) + np.abs(lat) + 0.5 * np.abs(log_v) + np.abs(lden)
                 power = TRACK_POWERS.get(y, 0) if y in self.track_outputs else 0
                 if power or deriv:
                     power += int(deriv)
-                    shift = np.zeros((power + 1, 2 * n))
+                    shift = np.zeros((power + 1, m))
                     shift[power] = 1.0
                     nums.append(shift)
-                    log_gain = log_gain + power * np.log(omega_ref)
+                    log_gain = log_gain + power * log_omega
+                    if bound:
+                        logs = logs + power * np.abs(log_omega)
                 if y in nums_p:
                     q, lq = _scale(nums_p[y], powers)
                     nums.append(q)
                     log_gain = log_gain + lq
-                sigma, st = _sigma_of(nums, den, log_gain, omega_ref, reverse_from=n)
-                result[(y, deriv)] = sigma
+                    if bound:
+                        logs = logs + np.abs(lq)
+                out = _sigma_of(nums, den, log_gain, omega_ref, reverse_from=reverse_from, bound=bound)
+                result[(y, deriv)] = out[0]
+                if bound:
+                    bounds[(y, deriv)] = (name, out[2], logs, den.shape[0], power)
                 if y == "M" and not deriv:
-                    stable_now = st
-        sigmas = [{key: s[:n] for key, s in result.items()}, {key: s[n:] for key, s in result.items()}]
-        stables = [stable_now[:n], stable_now[n:]]
-        stable = stables[0]
-        error = np.zeros(n)
-        for key, first in sigmas[0].items():
-            second = sigmas[1][key]
-            both_inf = np.isinf(first) & np.isinf(second)
-            with np.errstate(invalid="ignore", divide="ignore"):
-                rel = np.abs(second - first) / np.abs(first)
-            # 0/0 (an output that is identically zero in both) is exact; any other
-            # non-finite ratio (a zero, NaN or a one-sided inf) is no estimate at all.
-            rel = np.where(both_inf | ((first == 0) & (second == 0)), 0.0, rel)
-            rel = np.where(np.isfinite(rel), rel, np.inf)
-            error = np.maximum(error, rel)
-        # A perturbation within the rounding bounds that changes the stability verdict:
-        # the case is on the stability boundary as far as the fast route can tell.
-        error = np.where(stables[1], error, np.inf)
-        error = np.where(stable, error + RECURSION_RTOL, np.nan)
-        trusted = stable & (error <= FAST_RTOL)
-        if index is None:
-            blocks_of = ((blocks["vert"], blocks["vinv"]), (blocks["drv"], blocks["dinv"]))
-        else:  # the cases' combinations, through the chunk's index
-            blocks_of = tuple((blocks[b], index if blocks[i] is None else blocks[i][index])
-                              for b, i in (("vert", "vinv"), ("drv", "dinv")))
-        return sigmas[0], stable, trusted, error, (v,) + blocks_of
+                    stable_now = out[1]
+        return result, stable_now, bounds
 
+    def _first_pass_bound(self, sigmas, bounds, ratios, index, v):
+        """The bound [-] of the relative error of every σ of the first evaluation (the largest over
+        the outputs), from the per-combination factors ``ratios`` (spread to the cases by
+        ``index``), σ of the numerators Ñ and the running bounds of the recursion; its derivation
+        is in docs/studies.md, "The first-pass bound"."""
+        k_a, k_b = self.track_ratios()
+        u = _batched._U1
+        lt = max(len(self.a1), len(self.b1))
+        worst = None
+        for key, sigma in sigmas.items():
+            name, recursion, logs, length = bounds[key][:4]
+            g_den, s_den = ratios["levels"].get(name, (0.0, 1.0))
+            if name != "track":
+                s_den = _spread(s_den[None, :], index)[0]
+            # ρ: the coefficient-wise rounding of the evaluation at a speed, relative to the
+            # magnitudes: the track filter's coefficients (1/v and its powers), the powers of
+            # ω_ref, the scaling, the products, and the Routh recursion's backward error 1.01 n u.
+            rho = (3 * lt + 3 * length + 12) * u
+            gain = u * (3 * logs + 4)  # the logarithms of the gain and exp, sqrt
+            with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
+                # |Ã(iω) − A*(iω)| ≤ e |A(iω)|: the block denominators' formation, the evaluation.
+                e = g_den * s_den + rho * k_a * s_den * (1 + g_den)
+                f = (1 + e) / (1 - e)
+                slack = (1 + recursion) * (1 + gain)
+                if key[0] in ratios["numerators"]:
+                    # ‖(B̂ − B*)/Ã‖ ≤ (γ_N + ρ K_b) S v^p √T_p / (1 − e): the numerator's formation
+                    # and evaluation, against the track's own ‖H_v s^p‖ = v^p √T_p.
+                    g_num, s_num = ratios["numerators"][key[0]]
+                    s_num = _spread(s_num[None, :], index)[0]
+                    track = self.track_norm(bounds[key][4]) * v ** bounds[key][4]
+                    r = (g_num + rho * k_b * (1 + g_num)) * s_num * track / (1 - e) * slack / sigma
+                else:  # a track output: B = b_1 s^p, rounded relatively
+                    r = rho * k_b
+                high = f * (1 + r) / ((1 - recursion) * (1 - gain))
+                low = (1 - r) / (f * slack)
+                total = np.maximum(high - 1, 1 / low - 1)
+            total = np.where((e < 1) & (low > 0), total, np.inf)
+            # An output without a white-noise path reported as such (inf), or identically zero:
+            # nothing to bound, as in the second-pass estimate.
+            total = np.where(np.isinf(sigma) | (sigma == 0), 0.0, total)
+            total = np.where(np.isnan(total), np.inf, total)
+            worst = total if worst is None else np.maximum(worst, total)
+        return worst
     def max_real_eigenvalue(self, v, vert, drive, index):
         """Largest Re λ [1/s] of the interconnected system for the cases ``index``."""
         if index.size == 0:

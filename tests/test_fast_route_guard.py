@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 
 import railstoch as rs
-from railstoch import _study_engine
+from railstoch import _batched, _study_engine
+from railstoch._study_fields import _as_cases
 
 from test_study import ALL_OUTPUTS, mp_output_variances, random_case, with_hertz
 
@@ -97,3 +98,100 @@ def test_a_case_neither_route_can_solve_accurately_is_flagged_not_fatal(monkeypa
     np.testing.assert_array_equal(res["error_estimate"], fast["error_estimate"])  # with their estimate
     with pytest.raises(rs.AccuracyError, match=r"at 10 \[m/s\] neither the batched engine"):
         rs.analyze(sc, [10.0, 30.0], method="batched")
+
+
+# -- the first-pass bound ----------------------------------------------------------------------
+
+
+def test_ratio_bound_is_above_the_sampled_supremum_and_close_to_it():
+    rng = np.random.default_rng(5)
+    omega = np.geomspace(1e-6, 1e8, 2_000_001)  # 140 000 points per decade
+    for _ in range(8):
+        zeta, w = 10 ** rng.uniform(-2, 0), 10 ** rng.uniform(0, 3)
+        pair = w * (-zeta + 1j * math.sqrt(1 - zeta ** 2))
+        roots = np.concatenate([-10 ** rng.uniform(-1, 3, 3), [pair, pair.conjugate()]])
+        p = np.poly(roots).real[::-1]
+        upper = np.abs(p) * (1 + rng.uniform(0, 10, p.size))
+        bound = _batched.ratio_bound(upper[:, None], p[:, None])[0]
+        sampled = np.max(np.polyval(upper[::-1], omega) / np.abs(np.polyval(p[::-1], 1j * omega)))
+        # The sampled maximum is below the supremum; the enclosure must not be: an upper bound.
+        assert bound >= sampled
+        # Not uselessly loose for damping ratios of 1e-2 and more: measured at most 1.07 times the
+        # sampled maximum (the grid's Taylor remainder, the 1/(1 − 1/16) of the tail bounds).
+        assert bound <= 1.5 * sampled
+    # No finite bound where there is none: U of higher degree than p, a zero of p on the axis.
+    assert _batched.ratio_bound(np.array([[1.0], [0.0], [1.0]]), np.array([[1.0], [1.0]]))[0] == math.inf
+    assert _batched.ratio_bound(np.array([[1.0], [1.0], [1.0]]), np.array([[1.0], [0.0], [1.0]]))[0] == math.inf
+
+
+def _grid_bound(base, case, outputs, speeds):
+    """σ of the first evaluation and its bound for a case over ``speeds`` (one combination)."""
+    engine = _study_engine._Engine(base, tuple(dict.fromkeys(("M",) + tuple(outputs))), ())
+    cases = {key: np.full(len(speeds), value) for key, value in case.items() if key != "speed"}
+    cases["speed"] = np.asarray(speeds, float)
+    arrays = _as_cases(base, cases)
+    prepared = engine.prepare(arrays)
+    assert "ratios" in prepared[0]  # one combination over many speeds: the bound is computed
+    sigmas, stable, _, bound, _ = engine.run(arrays, prepared)
+    return sigmas, stable, bound
+
+
+@pytest.mark.filterwarnings("ignore::railstoch.RailstochWarning")  # the wide ranges are meant
+def test_first_pass_bound_is_never_below_the_error_of_a_40_digit_solution(monkeypatch):
+    # Wide random cases (speeds 0.1–100 m/s, contact stiffness 3e8–3e12 N/m, a fifth of them with a
+    # destabilising motor slope, close to or beyond the stability boundary), σ_M alone and all
+    # outputs. The bound is an upper bound: the actual error must never exceed it (measured over
+    # 262 σ_M cases: at most 0.005 of it; 87 of them certified, with actual errors ≤ 4.5e-13).
+    threshold = _study_engine.FAST_RTOL / _study_engine.CERTIFY_SAFETY  # where the bound certifies
+    monkeypatch.setattr(_study_engine, "FAST_RTOL", math.inf)  # the raw bound of every case
+    rng = np.random.default_rng(21)
+    speeds = np.geomspace(0.1, 100.0, _study_engine.CERTIFY_CASES)
+    certified = checked = 0
+    for i in range(10):
+        hertz = i % 3 != 0
+        base = with_hertz(rs.default_scenario()) if hertz else rs.default_scenario()
+        case = random_case(rng, hertz)
+        if hertz:
+            case["track.contact_stiffness"] = 10 ** rng.uniform(8.5, 12.5)
+        if i % 5 == 4:
+            case["drive.motor_torque_slope"] = rng.uniform(0.0, 3e4)
+        probe = rs.track_vehicle_system(rs.case_scenario(base, {**case, "speed": 10.0}), 10.0)
+        outputs = ("M",) if i % 2 == 0 else tuple(y for y in ALL_OUTPUTS if y in probe.output_labels)
+        sigmas, stable, bound = _grid_bound(base, case, outputs, speeds)
+        k = int(rng.integers(len(speeds)))
+        if not stable[k]:
+            continue
+        system = rs.track_vehicle_system(rs.case_scenario(base, {**case, "speed": speeds[k]}), speeds[k])
+        reference = mp_output_variances(system)
+        for j, y in enumerate(system.output_labels):
+            got = sigmas[(y, False)][k] if (y, False) in sigmas else math.inf
+            if y not in outputs or math.isinf(got):
+                continue
+            error = abs(got / math.sqrt(reference[j]) - 1)
+            assert error <= bound[k], (case, speeds[k], y, error, bound[k])
+            checked += 1
+        certified += bool(bound[k] <= threshold)
+    assert checked >= 10 and certified >= 2  # the draw reaches both certified and uncertified cases
+
+
+def test_a_speed_sweep_is_certified_by_its_first_pass_with_the_same_sigma(monkeypatch):
+    sc = rs.default_scenario()
+    speeds, vary = np.linspace(2.0, 80.0, 64), {"track.stiffness": [6e7, 1.5e8]}
+    calls = []
+    evaluate = _study_engine._Engine._pass
+
+    def counted(self, dens, *args, **kwargs):
+        calls.append(dens["drive"].shape[1])
+        return evaluate(self, dens, *args, **kwargs)
+
+    monkeypatch.setattr(_study_engine._Engine, "_pass", counted)
+    res = rs.sweep(sc, speeds, vary)
+    assert calls == [len(res)]  # one evaluation of the 128 cases, no second one
+    # A bound, not a zero: rigid contact, σ_M at 2–80 m/s (measured 1e-12–3e-10).
+    assert np.all((res["error_estimate"] > 0) & (res["error_estimate"] <= _study_engine.FAST_RTOL / 2))
+    monkeypatch.setattr(_study_engine, "CERTIFY_CASES", 10**9)  # the same cases, both evaluations
+    calls.clear()
+    both = rs.sweep(sc, speeds, vary)
+    assert calls == [2 * len(res)]
+    np.testing.assert_array_equal(res["sigma_M"], both["sigma_M"])  # the first evaluation is the same
+    assert (res["route"] == both["route"]).all()
