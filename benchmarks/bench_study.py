@@ -14,7 +14,8 @@
     thread, ``time.thread_time``, which the other users of a shared machine disturb far
     less than the wall clock), each against a baseline measured in the same run:
     a built-in sweep (1000 speeds x 100 parameter combinations), 9 states (goal >= 1e6
-    cases/s) and 11 states (goal >= 7e5), against ``covariance`` per case; a user's
+    cases/s) and 11 states (goal >= 7e5), against ``covariance`` per case and against the
+    same engine with both evaluations for every case (no first-pass bound); a user's
     5-state geared drive (a BlockModel) over 1e5 distinct parameter sets against
     ``covariance`` per case (goal >= 50x per case, values equal to 1e-9); 10 cases in
     one ``evaluate`` call (goal < 1 ms) against ten ``covariance`` calls.
@@ -192,6 +193,24 @@ def covariance_per_case(sc, cases, indices, drive=None):
     return np.array(out)
 
 
+def count_second_evaluations(run):
+    """Cases that got the second (perturbed) evaluation in ``run()``: the columns of the engine's
+    evaluations beyond the first one of each case."""
+    columns = []
+    evaluate = _study_engine._Engine._pass
+
+    def counted(self, dens, *args, **kwargs):
+        columns.append(dens["drive"].shape[1])
+        return evaluate(self, dens, *args, **kwargs)
+
+    _study_engine._Engine._pass = counted
+    try:
+        res = run()
+    finally:
+        _study_engine._Engine._pass = evaluate
+    return sum(columns) - len(res)
+
+
 def bench_targets(n_speeds, n_sets, repeat):
     clock = time.thread_time
     print(f"(d) the targets, one core (CPU time of this thread, best of {repeat})")
@@ -205,6 +224,16 @@ def bench_targets(n_speeds, n_sets, repeat):
         states = rs.track_vehicle_system(sc, 10.0).nstates
         n = n_speeds * 100
         elapsed, res = best_of(lambda: rs.sweep(sc, speeds, vary), repeat, clock)
+        # The same sweep with both evaluations for every case (no first-pass bound), and how many
+        # cases the bound certified (their second evaluation skipped), in untimed runs.
+        certify = _study_engine.CERTIFY_CASES
+        _study_engine.CERTIFY_CASES = 10**18
+        try:
+            t_both, both = best_of(lambda: rs.sweep(sc, speeds, vary), repeat, clock)
+        finally:
+            _study_engine.CERTIFY_CASES = certify
+        second = count_second_evaluations(lambda: rs.sweep(sc, speeds, vary))
+        same = np.array_equal(res["sigma_M"], both["sigma_M"]) and np.array_equal(res["route"], both["route"])
         grid = make_grid(sc, speeds, vary)
         cases = grid.cases(0, len(grid))
         sample = np.arange(0, n, max(n // 50, 1))
@@ -214,6 +243,9 @@ def bench_targets(n_speeds, n_sets, repeat):
         print(f"    built-in sweep, {states} states, {n} cases: {n / elapsed:10.4g} cases/s (goal >= {goal:.0e}); "
               f"covariance per case {1 / per_cov:8.4g} cases/s, ratio {per_cov / (elapsed / n):7.0f}x; "
               f"max |Δσ_M|/σ_M = {dev:.1e} over {len(sample)} cases; routes {sorted(str(r) for r in set(res['route']))}")
+        print(f"        both evaluations for every case: {n / t_both:10.4g} cases/s; the first-pass bound certified "
+              f"{1 - second / n:.1%} of the cases: {t_both / elapsed:.2f}x the rate of both evaluations; "
+              f"σ_M and routes identical: {same}")
     sc = rs.default_scenario()
     rng = np.random.default_rng(2027)
     cases = {

@@ -319,11 +319,11 @@ def _expand(P, b, d, c, n_cases, absolute):
 _U1 = 1.01 * np.finfo(float).eps / 2
 
 
-#: Grid points per decade of frequency for :func:`ratio_bound` [-]: neighbouring points a ratio
-#: 1.0116 apart, so that the second-order remainder of the enclosure is 0.5·0.0116²·d(d-1) ≈ 3e-3
+#: Grid points per decade of frequency for :func:`enclose` [-]: neighbouring points a ratio
+#: 1.023 apart, so that the second-order remainder of the enclosure is 0.5·0.023²·d(d-1) ≈ 1.1e-2
 #: (degree d = 7) of Σ|p_j|ω^j: the enclosure holds down to |p(iω)| of that size, i.e. through
-#: resonances of a damping ratio of a few 1e-3.
-RATIO_POINTS_PER_DECADE = 200
+#: resonances of a damping ratio of about 1 % (a block's; where it fails, the bound is infinite).
+RATIO_POINTS_PER_DECADE = 100
 
 #: The frequency range of :func:`ratio_bound` reaches this factor beyond the root bounds [-]:
 #: past it the ratio's tails are monotone and bounded in closed form.
@@ -441,30 +441,64 @@ def enclose(uppers, poly, grid):
     return ups, low
 
 
-def sup_ratio(terms, lows):
-    r"""An upper bound of :math:`\sup_{\omega>0} \sum_t \prod_i U_{t,i}(\omega) / \prod_i
-    |p_i(i\omega)|` per column, from the enclosures of :func:`enclose` on one grid (``terms``:
-    a list of lists of ``ups``, each aligned with ``lows``). ``inf`` where an enclosure fails
-    (a :math:`|p_i|` not bounded away from 0) or the ratio is unbounded at 0 or ∞."""
+def block_ratios(ups, low):
+    """The enclosures of :func:`enclose` as ratios ``U/|p|`` per interval and at the ends (with
+    the tails' exponents ``"d"``, ``"m"``): ``inf`` where the lower bound of ``|p|`` is not
+    positive; a factor of :func:`sup_ratio`."""
+    out = []
     with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
-        den = {key: np.prod([low[key] for low in lows], axis=0) for key in ("mid", "hi", "lo")}
-        ok_den = {key: np.all([low[key] > 0 for low in lows], axis=0) for key in ("mid", "hi", "lo")}
-        num = {key: np.sum([np.prod([u[key] for u in term], axis=0) for term in terms], axis=0)
-               for key in ("mid", "hi", "lo")}
-        d_den = np.sum([low["d"] for low in lows], axis=0)
-        m_den = np.sum([low["m"] for low in lows], axis=0)
-        zero = [np.any([u["zero"] for u in term], axis=0) for term in terms]  # a term that vanishes
-        d_num = np.max([np.where(z, -1, np.sum([u["d"] for u in term], axis=0)) for z, term in zip(zero, terms)],
-                       axis=0)
-        m_num = np.min([np.where(z, 10**6, np.sum([u["m"] for u in term], axis=0))
-                        for z, term in zip(zero, terms)], axis=0)
-        mid = np.where(ok_den["mid"], num["mid"] / den["mid"], np.inf)
-        mid = np.where(np.isnan(mid), np.inf, mid)
-        tails = [np.where(ok_den[key] & cond, num[key] / den[key], np.inf)
-                 for key, cond in (("hi", d_num <= d_den), ("lo", m_num >= m_den))]
-        result = np.maximum(np.max(mid, axis=0), np.maximum(*tails)) * (1 + 1e-12)
+        for up in ups:
+            ratio = {}
+            for key in ("mid", "hi", "lo"):
+                value = np.where(low[key] > 0, up[key] / low[key], np.inf)
+                ratio[key] = np.where(np.isnan(value), np.inf, value)
+            ratio.update(d=up["d"] - low["d"], m=up["m"] - low["m"], zero=up["zero"])
+            out.append(ratio)
+    return out
+
+
+def sup_ratio(terms):
+    r"""An upper bound of :math:`\sup_{\omega>0} \sum_t \prod_i U_{t,i}(\omega)/|p_{t,i}(i\omega)|`
+    per column: ``terms`` is a list of lists of ``(ratio, inverse)``, each ``ratio`` a factor of
+    :func:`block_ratios` (enclosures on one grid) and ``inverse`` the index of its column for
+    each result column (``None``: the same columns). Within the grid, interval by interval;
+    beyond it, :math:`U/|p| \le` its value at the end times :math:`(\omega/\omega_{\max})^{d}` (at
+    most 1 for the product when the exponents sum to :math:`\le 0`), below it the same with
+    :math:`m \ge 0`. ``inf`` where an enclosure fails or the ratio is unbounded at 0 or ∞."""
+
+    if len(terms) == 1 and len(terms[0]) == 1 and terms[0][0][1] is not None:
+        # one factor: its bound on its own columns, then spread
+        ratio, inverse = terms[0][0]
+        return sup_ratio([[(ratio, None)]])[inverse]
+
+    def take(factor, key):
+        ratio, inverse = factor
+        return ratio[key] if inverse is None else ratio[key][..., inverse]
+
+    with np.errstate(over="ignore", invalid="ignore"):
+        values = {}
+        for key in ("mid", "hi", "lo", "d", "m", "zero"):
+            per_term = []
+            for term in terms:
+                parts = [take(factor, key) for factor in term]
+                if key == "zero":
+                    per_term.append(np.logical_or.reduce(parts))
+                elif key in ("d", "m"):
+                    per_term.append(np.add.reduce(parts))
+                else:
+                    per_term.append(np.multiply.reduce(parts))
+            values[key] = per_term
+        zero = values["zero"]
+        mid = np.add.reduce([np.where(z, 0.0, q) for z, q in zip(zero, values["mid"])])
+        hi = np.add.reduce([np.where(z, 0.0, q) for z, q in zip(zero, values["hi"])])
+        lo = np.add.reduce([np.where(z, 0.0, q) for z, q in zip(zero, values["lo"])])
+        d = np.maximum.reduce([np.where(z, -(10**6), q) for z, q in zip(zero, values["d"])])
+        m = np.minimum.reduce([np.where(z, 10**6, q) for z, q in zip(zero, values["m"])])
+        result = np.maximum(np.max(mid, axis=0), np.maximum(np.where(d <= 0, hi, np.inf), np.where(m >= 0, lo, np.inf)))
+        result = result * (1 + 1e-12)
+    all_zero = np.logical_and.reduce(zero)
     result = np.where(np.isnan(result), np.inf, result)
-    return np.where(d_num < 0, 0.0, result)
+    return np.where(all_zero, 0.0, result)
 
 
 def ratio_bound(upper, poly):
@@ -487,7 +521,7 @@ def ratio_bound(upper, poly):
     True
     """
     ups, low = enclose([upper], poly, frequency_grid(poly))
-    return sup_ratio([[ups[0]]], [low])
+    return sup_ratio([[(block_ratios(ups, low)[0], None)]])
 
 
 # -- step 3: the H2 integral ----------------------------------------------------------------------

@@ -593,21 +593,15 @@ class _Engine:
             [x for x in self.drive.inputs if self.drive_wanted] + [y for y in self.wanted if y in self.vertical.outputs]))
         drive_names = [(y, j) for y in self.drive_wanted for j in range(len(self.drive.inputs))]
 
-        def spread(enclosure, inverse):
-            return {key: (value if inverse is None else value[..., inverse]) for key, value in enclosure.items()}
-
         (dv, dv_abs, *vertical_bars), vinv = _distinct([dv, dv_abs] + [nv_abs[x][0] for x in vertical_names], vinv)
-        ups, low_v = _batched.enclose([dv_abs] + vertical_bars, dv, grid)
-        low_v = spread(low_v, vinv)
-        bar_v, up_v = spread(ups[0], vinv), {x: spread(q, vinv) for x, q in zip(vertical_names, ups[1:])}
+        ratios_v = _batched.block_ratios(*_batched.enclose([dv_abs] + vertical_bars, dv, grid))
+        bar_v, up_v = (ratios_v[0], vinv), {x: (q, vinv) for x, q in zip(vertical_names, ratios_v[1:])}
         (dd, dd_abs, *drive_bars), dinv = _distinct([dd, dd_abs] + [nd_abs[y][j] for y, j in drive_names], dinv)
-        ups, low_d = _batched.enclose([dd_abs] + drive_bars, dd, grid)
-        low_d = spread(low_d, dinv)
-        bar_d, up_d = spread(ups[0], dinv), {key: spread(q, dinv) for key, q in zip(drive_names, ups[1:])}
+        ratios_d = _batched.block_ratios(*_batched.enclose([dd_abs] + drive_bars, dd, grid))
+        bar_d, up_d = (ratios_d[0], dinv), {key: (q, dinv) for key, q in zip(drive_names, ratios_d[1:])}
         length = 2 * (dv.shape[0] + dd.shape[0])  # the rounding of the product Δ_v Δ_d
-        out = {"levels": {"vertical": (gv, _batched.sup_ratio([[bar_v]], [low_v])),
-                          "drive": (gv + gd + gv * gd + length * u,
-                                    _batched.sup_ratio([[bar_v, bar_d]], [low_v, low_d]))},
+        out = {"levels": {"vertical": (gv, _batched.sup_ratio([[bar_v]])),
+                          "drive": (gv + gd + gv * gd + length * u, _batched.sup_ratio([[bar_v, bar_d]]))},
                "numerators": {}}
         for y in self.wanted:
             if y in self.track_outputs:
@@ -617,9 +611,9 @@ class _Engine:
                 terms = [[up_v[x], up_d[(y, j)]] for j, x in enumerate(self.drive.inputs)]
                 length = max(nv_abs[x][0].shape[0] for x in self.drive.inputs) + max(q.shape[0] for q in nd_abs[y])
                 gamma = gv + gd + gv * gd + 2 * (length + len(self.drive.inputs)) * u
-                out["numerators"][y] = (gamma, _batched.sup_ratio(terms, [low_v, low_d]))
+                out["numerators"][y] = (gamma, _batched.sup_ratio(terms))
             else:
-                out["numerators"][y] = (gv, _batched.sup_ratio([[up_v[y]]], [low_v]))
+                out["numerators"][y] = (gv, _batched.sup_ratio([[up_v[y]]]))
         return out
 
     def track_norm(self, power):

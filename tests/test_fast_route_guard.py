@@ -116,7 +116,7 @@ def test_ratio_bound_is_above_the_sampled_supremum_and_close_to_it():
         sampled = np.max(np.polyval(upper[::-1], omega) / np.abs(np.polyval(p[::-1], 1j * omega)))
         # The sampled maximum is below the supremum; the enclosure must not be: an upper bound.
         assert bound >= sampled
-        # Not uselessly loose for damping ratios of 1e-2 and more: measured at most 1.07 times the
+        # Not uselessly loose for damping ratios of 1e-2 and more: measured at most 1.12 times the
         # sampled maximum (the grid's Taylor remainder, the 1/(1 − 1/16) of the tail bounds).
         assert bound <= 1.5 * sampled
     # No finite bound where there is none: U of higher degree than p, a zero of p on the axis.
