@@ -171,9 +171,10 @@ def _second_pass_estimate(first, second, stable, stable_second):
 
 #: Cases per parameter combination [-] from which the first evaluation is certified by its bound
 #: (:meth:`_Engine._first_pass_bound`) and the second one runs only where it does not certify:
-#: the bound's speed-independent factors cost about as much per combination as the second
-#: evaluation of ~30 cases (a frequency grid per block polynomial, :func:`_batched.ratio_bound`).
-CERTIFY_CASES = 32
+#: the bound's speed-independent factors (an enclosure on a frequency grid per block,
+#: :func:`_batched.enclose`) cost ~35 µs per combination, the second evaluation ~0.2 µs per case
+#: (measured on the built-in 9-state sweep): the bound pays from ~170 cases per combination on.
+CERTIFY_CASES = 256
 
 #: The first pass of a chunk (:data:`BATCH` cases) that certifies less than this share of its cases
 #: [-] leaves the bound out of the chunk's further passes, which then run both evaluations side
@@ -583,8 +584,9 @@ class _Engine:
         :math:`Δ`, ``(γ, S)`` with :math:`|Δ^*(iω) - Δ(iω)| \le γ S |Δ(iω)|` for every ω,
         and for each wanted output, ``(γ, S)`` with :math:`|N^* - N| \le γ \bar N`
         coefficient by coefficient and :math:`S \ge \sup_ω \bar N(ω)/|Δ(iω)|` (Δ of the
-        output's level). Each S is a product of the sups of the distinct blocks
-        (:func:`railstoch._batched.ratio_bound`), spread to the combinations."""
+        output's level). The enclosures are formed once per distinct block on one frequency
+        grid (:func:`railstoch._batched.enclose`) and combined per combination
+        (:func:`railstoch._batched.sup_ratio`)."""
         gv, gd = sizes
         u = _batched._U1
         dv, dv_abs, dd, dd_abs, nv_abs, nd_abs = raw
@@ -769,8 +771,8 @@ class _Engine:
     def _first_pass_bound(self, sigmas, bounds, ratios, index, v):
         """The bound [-] of the relative error of every σ of the first evaluation (the largest over
         the outputs), from the per-combination factors ``ratios`` (spread to the cases by
-        ``index``), σ of the numerators Ñ and the running bounds of the recursion; its derivation
-        is in docs/studies.md, "The first-pass bound"."""
+        ``index``), the track filter's norms and the running bounds of the recursion; its
+        derivation is in docs/studies.md, "The first-pass bound"."""
         k_a, k_b = self.track_ratios()
         u = _batched._U1
         lt = max(len(self.a1), len(self.b1))

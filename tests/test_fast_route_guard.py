@@ -176,7 +176,7 @@ def test_first_pass_bound_is_never_below_the_error_of_a_40_digit_solution(monkey
 
 def test_a_speed_sweep_is_certified_by_its_first_pass_with_the_same_sigma(monkeypatch):
     sc = rs.default_scenario()
-    speeds, vary = np.linspace(2.0, 80.0, 64), {"track.stiffness": [6e7, 1.5e8]}
+    speeds, vary = np.linspace(2.0, 80.0, _study_engine.CERTIFY_CASES), {"track.stiffness": [6e7, 1.5e8]}
     calls = []
     evaluate = _study_engine._Engine._pass
 
@@ -186,7 +186,7 @@ def test_a_speed_sweep_is_certified_by_its_first_pass_with_the_same_sigma(monkey
 
     monkeypatch.setattr(_study_engine._Engine, "_pass", counted)
     res = rs.sweep(sc, speeds, vary)
-    assert calls == [len(res)]  # one evaluation of the 128 cases, no second one
+    assert calls == [len(res)]  # one evaluation of the cases, no second one
     # A bound, not a zero: rigid contact, σ_M at 2–80 m/s (measured 1e-12–3e-10).
     assert np.all((res["error_estimate"] > 0) & (res["error_estimate"] <= _study_engine.FAST_RTOL / 2))
     monkeypatch.setattr(_study_engine, "CERTIFY_CASES", 10**9)  # the same cases, both evaluations
