@@ -176,6 +176,11 @@ def _second_pass_estimate(first, second, stable, stable_second):
 #: (measured on the built-in 9-state sweep): the bound pays from ~170 cases per combination on.
 CERTIFY_CASES = 256
 
+#: Whether the built-in Hertz-contact model gets the first-pass bound: its cofactor expansion
+#: cancels terms of order k_H², exactly, which the bound cannot see, so that it certified 0.9 % of
+#: the benchmark's Hertz cases and would only add its cost; off (the tests switch it on).
+CERTIFY_HERTZ = False
+
 #: The first pass of a chunk (:data:`BATCH` cases) that certifies less than this share of its cases
 #: [-] leaves the bound out of the chunk's further passes, which then run both evaluations side
 #: by side: where the block polynomials cancel (a stiff Hertz contact), the bound, which cannot
@@ -534,7 +539,8 @@ class _Engine:
         else:
             first, inverse = np.zeros(1, dtype=np.intp), np.zeros(n, dtype=np.intp)
         sub = {name: a[first] for name, a in p.items()}
-        certify = self.guard and len(first) * CERTIFY_CASES <= n
+        certify = (self.guard and len(first) * CERTIFY_CASES <= n
+                   and (CERTIFY_HERTZ or not (self.hertz and self.vertical.model is None)))
         return self._blocks(sub, len(first), certify), inverse
 
     def _blocks(self, p, n, certify=False):

@@ -144,6 +144,7 @@ def test_first_pass_bound_is_never_below_the_error_of_a_40_digit_solution(monkey
     # 262 σ_M cases: at most 0.005 of it; 87 of them certified, with actual errors ≤ 4.5e-13).
     threshold = _study_engine.FAST_RTOL / _study_engine.CERTIFY_SAFETY  # where the bound certifies
     monkeypatch.setattr(_study_engine, "FAST_RTOL", math.inf)  # the raw bound of every case
+    monkeypatch.setattr(_study_engine, "CERTIFY_HERTZ", True)  # the bound for the Hertz cases too
     rng = np.random.default_rng(21)
     speeds = np.geomspace(0.1, 100.0, _study_engine.CERTIFY_CASES)
     certified = checked = 0
