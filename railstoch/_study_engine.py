@@ -102,17 +102,18 @@ def _log_root_scale(poly):
 
 
 def _numerator(num_parts, n):
-    """The product of the numerator factors as n rows (ascending), and whether it has a direct
-    term (a coefficient of degree ≥ n above :data:`DIRECT_TERM_RTOL` of the largest)."""
+    """The product of the numerator factors as n rows (ascending), whether it has a direct term
+    (a coefficient of degree ≥ n above :data:`DIRECT_TERM_RTOL` of the largest), and whether a
+    nonzero coefficient of degree ≥ n was left out (a rounding residue taken for zero)."""
     num = num_parts[0]
     for part in num_parts[1:]:
         num = _batched.polymul(num, part)
     if num.shape[0] > n:
         extra = np.max(np.abs(num[n:]), axis=0)
         direct = extra > DIRECT_TERM_RTOL * np.max(np.abs(num), axis=0)
-        return num[:n], direct
+        return num[:n], direct, extra > 0
     direct = np.zeros(num.shape[1], dtype=bool)
-    return np.concatenate([num, np.zeros((n - num.shape[0], num.shape[1]))], axis=0), direct
+    return np.concatenate([num, np.zeros((n - num.shape[0], num.shape[1]))], axis=0), direct, direct
 
 
 def _sigma_of(num_parts, den, log_gain, omega_ref, reverse_from=None, bound=False):
@@ -125,7 +126,7 @@ def _sigma_of(num_parts, den, log_gain, omega_ref, reverse_from=None, bound=Fals
     polynomials, :math:`I(b, a) = I(s^{n-1}b(1/s), s^n a(1/s))`.
     """
     n = den.shape[0] - 1
-    num, direct = _numerator(num_parts, n)
+    num, direct, dropped = _numerator(num_parts, n)
     if reverse_from is not None:
         m = reverse_from
         num = np.concatenate([num[:, :m], num[::-1, m:]], axis=1)
@@ -135,7 +136,10 @@ def _sigma_of(num_parts, den, log_gain, omega_ref, reverse_from=None, bound=Fals
     with np.errstate(over="ignore", invalid="ignore"):
         sigma = np.sqrt(integral * omega_ref) * np.exp(log_gain)
     sigma = np.where(direct & stable, np.inf, sigma)
-    return (sigma, stable, out[2]) if bound else (sigma, stable)
+    if not bound:
+        return sigma, stable
+    # A residue taken for zero is no rounding the bound covers: no certificate there.
+    return sigma, stable, np.where(dropped & ~direct, np.inf, out[2])
 
 
 def _distinct(polys, inverse):
