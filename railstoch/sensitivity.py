@@ -27,11 +27,17 @@ parameter → matrix functions (:func:`railstoch.vertical.vertical_matrices`,
 :math:`\partial_\theta A = \operatorname{Im} A(\theta + i h)/h` with
 :math:`h = 10^{-20}|\theta|`: exact to rounding, because those functions are
 analytic in their arguments (sums, products, a matrix inverse) and no difference of
-nearly equal numbers is formed. All parameters are perturbed in one batched call.
+nearly equal numbers is formed. At several speeds all parameters are perturbed in one
+batched call through the whole cascade. At one speed each block is evaluated on the cases
+of its own parameters only and the cascade is formed once, for the nominal parameters: the
+gradient of σ² with respect to A, B and c (the matrices L P, L B, c P) is carried back
+through the connection of the track filter and the vehicle (the product rule in reverse) and
+meets each block's derivatives in one product.
 For a bogie (``sensitivity(..., bogie=…)``) the delayed cross terms of the covariance are
 differentiated too, through their own adjoints and the adjoint of the Fréchet derivative
 of the delayed transition; its matrices come from central differences.
-The derivation with units is in ``docs/sensitivity.md``.
+A speed-dependent creep law, creep relaxation and a user's block are differentiated through
+:mod:`railstoch._sensitivity_laws`. The derivation with units is in ``docs/sensitivity.md``.
 """
 
 from __future__ import annotations
@@ -46,14 +52,15 @@ import warnings
 import numpy as np
 import scipy.linalg
 
-from . import adhesion as adhesion_laws
 from . import drive as _drive
+from . import _sensitivity_laws
 from . import vertical as _vertical
 from ._batched import _block, block_statespace
 from ._errors import AccuracyError, ParameterError, SignalError, StabilityError
 from ._lyapunov import LyapunovSolver
 from ._validate import guarded, instance
 from ._warnings import PlausibilityWarning
+from .mechanics import state_matrices
 from .bogie import Bogie, bogie_delays, bogie_system
 from .covariance import DEFAULT_RTOL
 from .loads import level
@@ -124,7 +131,7 @@ def _factored(spectrum):
                      gain_unit=f"m²/(rad/m)·(rad/m)^{excess}")
 
 
-def sensitivity_parameters(scenario):
+def sensitivity_parameters(scenario, *, vertical=None, drive=None):
     """The parameters whose sensitivities :func:`sensitivity` gives: ``{name: (value, unit)}``.
 
     Every parameter of the scenario's ``vehicle``, ``track``, ``drive`` and ``adhesion``
@@ -134,7 +141,9 @@ def sensitivity_parameters(scenario):
     ``irregularity.amplitude`` :math:`K`, the corner wavenumbers
     ``irregularity.pole_1`` … and ``irregularity.zero_1`` … [rad/m] by increasing size
     (a complex-conjugate pair is one parameter, its modulus). The running speed is a
-    parameter too, added per speed by :func:`sensitivity`.
+    parameter too, added per speed by :func:`sensitivity`. With a user's ``vertical`` or
+    ``drive`` block (as :func:`sensitivity` takes it), the block's own parameters in place of
+    the fields of the built-in block it replaces.
 
     Examples
     --------
@@ -146,7 +155,9 @@ def sensitivity_parameters(scenario):
     19
     """
     scenario = instance("scenario", scenario, Scenario, "a Scenario")
-    return _parameter_table(scenario, _factored(scenario.irregularity))
+    table = _parameter_table(scenario, _factored(scenario.irregularity))
+    parts = _sensitivity_laws.parts_for(scenario, None, vertical, drive)
+    return table if parts is None else parts.table(table)
 
 
 @functools.lru_cache(maxsize=16)
@@ -286,7 +297,7 @@ def _blocks(blocks, n_blocks, hertz, key=None):
     return found
 
 
-def _system(spec, track, blocks, n_blocks, hertz, outputs, block_key=None):
+def _system(spec, track, blocks, n_blocks, hertz, outputs, block_key=None, parts=None):
     """Batched (A, B, C, D), shape (S, K, …), of the interconnection track → vertical → drive.
 
     ``blocks`` maps the vehicle, track, drive and adhesion parameters to arrays (K,) (the
@@ -294,12 +305,21 @@ def _system(spec, track, blocks, n_blocks, hertz, outputs, block_key=None):
     speeds); ``track`` maps the spectrum parameters and ``speed`` to arrays (S, K). Real
     or complex. States and output rows as :func:`railstoch.track_vehicle_system`
     (displacements relative to the profile).
+
+    ``parts``, if given, is the callable ``parts(blocks, speed)`` that gives the vertical
+    and the drive block in place of :func:`_blocks`, as ``(vertical, drive, (Av, Bv, Cv, Dv),
+    (Ad, Bd, Cd, Dd))``, their matrices of shape (K, …) or, per speed, (S, K, …): a drive
+    whose linearised creep law depends on the speed, a user's block
+    (:mod:`railstoch._sensitivity_laws`).
     """
     n_speeds = np.shape(track["speed"])[0]
     flat = {key: np.ravel(value) for key, value in track.items()}
     At, Bt, Ct, Dt, track_out = _track_filter(spec, flat, flat["speed"], flat["speed"].size)
     At, Bt, Ct, Dt = (x.reshape(n_speeds, n_blocks, *x.shape[1:]) for x in (At, Bt, Ct, Dt))
-    vert, drv, (Av, Bv, Cv, Dv), (Ad, Bd, Cd, Dd) = _blocks(blocks, n_blocks, hertz, block_key)
+    if parts is None:
+        vert, drv, (Av, Bv, Cv, Dv), (Ad, Bd, Cd, Dd) = _blocks(blocks, n_blocks, hertz, block_key)
+    else:
+        vert, drv, (Av, Bv, Cv, Dv), (Ad, Bd, Cd, Dd) = parts(blocks, track["speed"])
     missing = [u for u in vert.inputs if u not in track_out]
     if missing:
         raise SignalError(
@@ -308,7 +328,7 @@ def _system(spec, track, blocks, n_blocks, hertz, outputs, block_key=None):
     sel = [track_out.index(u) for u in vert.inputs]
     Cts, Dts = Ct[..., sel, :], Dt[..., sel, :]
     iT = vert.outputs.index("T")
-    CvT, DvT = Cv[:, iT:iT + 1], Dv[:, iT:iT + 1]
+    CvT, DvT = Cv[..., iT:iT + 1, :], Dv[..., iT:iT + 1, :]
     nt, nv, nd = At.shape[-1], Av.shape[-1], Ad.shape[-1]
     n = nt + nv + nd
     t, vv, d = slice(0, nt), slice(nt, nt + nv), slice(nt + nv, n)
@@ -329,13 +349,13 @@ def _system(spec, track, blocks, n_blocks, hertz, outputs, block_key=None):
     for y in outputs:
         if y in drv.outputs:
             i = drv.outputs.index(y)
-            Dy = Dd[:, i:i + 1]
-            Crows.append(np.concatenate([Dy @ DvT @ Cts, wide(Dy @ CvT), wide(Cd[:, i:i + 1])], axis=-1))
+            Dy = Dd[..., i:i + 1, :]
+            Crows.append(np.concatenate([Dy @ DvT @ Cts, wide(Dy @ CvT), wide(Cd[..., i:i + 1, :])], axis=-1))
             Drows.append(Dy @ DvT @ Dts)
         elif y in vert.outputs:
             i = vert.outputs.index(y)
-            Crows.append(np.concatenate([Dv[:, i:i + 1] @ Cts, wide(Cv[:, i:i + 1]), zeros(nd)], axis=-1))
-            Drows.append(Dv[:, i:i + 1] @ Dts)
+            Crows.append(np.concatenate([Dv[..., i:i + 1, :] @ Cts, wide(Cv[..., i:i + 1, :]), zeros(nd)], axis=-1))
+            Drows.append(Dv[..., i:i + 1, :] @ Dts)
         else:
             i = track_out.index(y)
             Crows.append(np.concatenate([Ct[..., i:i + 1, :], zeros(nv), zeros(nd)], axis=-1))
@@ -357,6 +377,357 @@ def _system(spec, track, blocks, n_blocks, hertz, outputs, block_key=None):
     C[..., t] += (C[..., :, nt:nt + 1] + C[..., :, nt + 1:nt + 2]) * u_row[..., None, :]
     return A, B, C, D
 
+
+# -- one speed: the nominal cascade and its adjoint -------------------------------------------------
+#
+# At one speed the derivatives of all parameters need not pass through the cascade one by
+# one. The system is the track filter (its parameters: the spectrum's and the speed) in series
+# with the vehicle, the vertical model → drive (the other parameters, no speed): so the
+# vehicle with its complex-step derivatives is built once and kept, and each call forms the
+# series connection and the similarity transform for the nominal case only, in real
+# arithmetic. The gradient of each σ² with respect to A, B, c (⟨L P, ·⟩ + ⟨L B, ·⟩ + ⟨c P, ·⟩)
+# is carried back through that connection (the product rule, in reverse) to the filter's and
+# the vehicle's matrices, where it meets their derivatives in one product each.
+
+_VERTICAL_KEYS = ("vehicle.sprung_mass", "vehicle.wheelset_mass", "vehicle.suspension_stiffness",
+                  "vehicle.suspension_damping", "track.mass", "track.stiffness", "track.damping")
+_DRIVE_KEYS = ("drive.motor_inertia", "drive.wheelset_inertia", "drive.shaft_stiffness", "drive.shaft_damping",
+               "drive.motor_torque_slope", "adhesion.adhesion_coefficient", "adhesion.static_wheel_load",
+               "adhesion.creep_slope", "vehicle.wheel_radius")
+
+#: The blocks of the one-speed route (:func:`_part`, :func:`_vehicle`), kept by their exact
+#: parameter values, the last :data:`PART_CACHE` of them: the vertical model and the drive each
+#: on their own (a change of the drive alone builds the drive alone) and the vehicle they form.
+#: Each holds some kB.
+PART_CACHE = 3 * BLOCK_CACHE
+
+#: Track filters of the one-speed route (:func:`_track_part`) kept [-]: a filter depends on the
+#: speed, so a session that runs through the speeds one call at a time would only churn a
+#: larger store; a few cover a designer's loop over vehicles at fixed speeds.
+TRACK_CACHE = 4
+
+_part_cache = collections.OrderedDict()
+_track_cache = collections.OrderedDict()
+
+
+def _forget_blocks():
+    """Empty the stores of built blocks and filters (the next call builds every one anew)."""
+    with _block_lock:
+        _block_cache.clear()
+        _part_cache.clear()
+        _track_cache.clear()
+
+
+def _kept(key, build, store=_part_cache, size=PART_CACHE):
+    """``build()``, kept in ``store`` under ``key`` (its arrays made read-only)."""
+    with _block_lock:
+        found = store.get(key)
+        if found is not None:
+            store.move_to_end(key)
+            return found
+    found = build()
+    for x in found:
+        if isinstance(x, np.ndarray):
+            x.setflags(write=False)
+        elif isinstance(x, list):
+            for y in x:
+                y.setflags(write=False)
+    with _block_lock:
+        store[key] = found
+        while len(store) > size:
+            store.popitem(last=False)
+    return found
+
+
+def _cases(values):
+    """Complex-step columns: row j is parameter j in every case, case 0 nominal, case 1 + j with
+    parameter j moved by i·step; and the steps."""
+    n = values.size
+    steps = _steps(values)
+    columns = np.empty((n, n + 1), dtype=complex)
+    columns[:] = values[:, None]
+    diagonal = np.arange(n)
+    columns[diagonal, diagonal + 1] += 1j * steps
+    return columns, steps
+
+
+def _split_cases(matrices, steps):
+    """(the nominal matrices, real) and their derivatives, one row of all four flattened per
+    parameter (the order A, B, C, D), from the complex-step cases of ``matrices``."""
+    nominal = [np.ascontiguousarray(x[0].real) for x in matrices]
+    flat = np.concatenate([x[1:].imag.reshape(steps.size, -1) for x in matrices], axis=1)
+    flat /= steps[:, None]
+    return nominal, flat
+
+
+def _part(kind, values, hertz):
+    """``(inputs, outputs, [A, B, C, D], steps)`` of the vertical model (``kind="vertical"``,
+    ``values`` in the order of _VERTICAL_KEYS and the contact stiffness with ``hertz``) or the
+    drive (_DRIVE_KEYS) on the complex-step cases of its own parameters (case 0 nominal).
+
+    Through the model's own functions (:func:`railstoch.vertical.vertical_matrices`,
+    :func:`railstoch.drive.drive_matrices`) and the one state-space builder
+    (:func:`railstoch.mechanics.state_matrices`), as :func:`_blocks` builds them."""
+    def build():
+        columns, steps = _cases(values)
+        if kind == "vertical":
+            data = _vertical.vertical_matrices(*columns[:7], columns[7] if hertz else None)
+        else:
+            data = _drive.drive_matrices(*columns)
+        return tuple(data["inputs"]), tuple(data["outputs"]), list(state_matrices(data)[:4]), steps
+
+    return _kept((kind, hertz, values.tobytes()), build)
+
+
+def _vehicle(v_values, d_values, hertz):
+    """``(inputs, outputs, [A, B, C, D], derivatives)`` of the vehicle: the vertical model
+    (:func:`_part`) driving the drive through its wheel force T, states (vertical, drive),
+    outputs the drive's then the vertical model's, and the derivatives in the vertical then
+    the drive parameters (rows; the four matrices flattened).
+
+    The connection is that of :func:`_system`; its derivatives follow from each block's
+    complex-step derivatives by the product rule (a vertical parameter moves the vertical
+    block only, a drive parameter the drive only)."""
+    def build():
+        v_in, v_out, v_cases, v_steps = _part("vertical", v_values, hertz)
+        _, d_out, d_cases, d_steps = _part("drive", d_values, hertz)
+        (Av, Bv, Cv, Dv), (dAv, dBv, dCv, dDv) = _nominal_and_derivatives(v_cases, v_steps)
+        (Ad, Bd, Cd, Dd), (dAd, dBd, dCd, dDd) = _nominal_and_derivatives(d_cases, d_steps)
+        iT = v_out.index("T")
+        CvT, DvT, dCvT, dDvT = Cv[iT:iT + 1], Dv[iT:iT + 1], dCv[:, iT:iT + 1], dDv[:, iT:iT + 1]
+        nv, nd, n_y = Av.shape[0], Ad.shape[0], Cd.shape[0]
+        pv, pd = v_steps.size, d_steps.size
+        n, p, nu, ny = nv + nd, pv + pd, Bv.shape[1], n_y + Cv.shape[0]
+        v, d = slice(0, nv), slice(nv, n)
+        A = np.zeros((n, n))
+        A[v, v], A[d, v], A[d, d] = Av, Bd @ CvT, Ad
+        B = np.concatenate([Bv, Bd @ DvT])
+        C = np.zeros((ny, n))
+        C[:n_y, v], C[:n_y, d], C[n_y:, v] = Dd @ CvT, Cd, Cv
+        D = np.concatenate([Dd @ DvT, Dv])
+        dA = np.zeros((p, n, n))
+        dA[:pv, v, v], dA[:pv, d, v] = dAv, Bd @ dCvT
+        dA[pv:, d, v], dA[pv:, d, d] = dBd @ CvT, dAd
+        dB = np.zeros((p, n, nu))
+        dB[:pv, v], dB[:pv, d], dB[pv:, d] = dBv, Bd @ dDvT, dBd @ DvT
+        dC = np.zeros((p, ny, n))
+        dC[:pv, :n_y, v], dC[:pv, n_y:, v] = Dd @ dCvT, dCv
+        dC[pv:, :n_y, v], dC[pv:, :n_y, d] = dDd @ CvT, dCd
+        dD = np.zeros((p, ny, nu))
+        dD[:pv, :n_y], dD[:pv, n_y:], dD[pv:, :n_y] = Dd @ dDvT, dDv, dDd @ DvT
+        flat = np.concatenate([x.reshape(p, -1) for x in (dA, dB, dC, dD)], axis=1)
+        return v_in, (*d_out, *v_out), [A, B, C, D], flat
+
+    return _kept(("vehicle", hertz, v_values.tobytes(), d_values.tobytes()), build)
+
+
+def _nominal_and_derivatives(cases, steps):
+    """The nominal matrices (real) and their derivatives (one per parameter) of complex-step cases."""
+    return ([np.ascontiguousarray(x[0].real) for x in cases],
+            [x[1:].imag / steps.reshape(-1, *(1,) * (x.ndim - 1)) for x in cases])
+
+
+def _track_part(spec, names, values, v):
+    """``(outputs, [A, B, C, D], derivatives)`` of the track filter of :func:`_track_filter` at
+    the speed ``v``, derivatives in the spectrum's parameters ``names`` then the speed.
+
+    The filter's coefficients are homogeneous in v: with every corner scaled by v,
+    a_j(v) = v^(n-j) a_j(1) and b0_j(v) = v^(m-j) b0_j(1), and the gain is
+    √(πK v^(2(n-m)-1)). So the polynomials at unit speed are kept per spectrum (and its
+    complex-step cases), and a new speed costs the powers of v (complex in the speed's case)
+    and the companion form."""
+    def build():
+        a1, b1, pk, cases, exponent, n_rows = _unit_filter(spec, names, values)
+        n, m = a1.shape[0] - 1, b1.shape[0] - 1
+        speed = np.full(cases, v, dtype=complex)
+        step = COMPLEX_STEP * v
+        speed[-1] += 1j * step
+        powers = speed ** np.arange(max(n, m) + 1)[:, None]  # (power, case)
+        a = a1 * powers[n::-1]
+        b = (np.sqrt(pk * speed ** exponent) * b1) * powers[m::-1]
+        A = np.zeros((cases, n, n), dtype=complex)
+        A[:, np.arange(n - 1), np.arange(1, n)] = 1.0
+        A[:, n - 1] = -a[:n].T
+        B = np.zeros((cases, n, 1), dtype=complex)
+        B[:, n - 1, 0] = 1.0
+        # Row k (u, du, ddu): Σ_j b_j ξ^(j+k), with ξ^(n) = -a·x + w (as _track_filter, the same operations).
+        C = np.zeros((cases, n_rows, n), dtype=complex)
+        D = np.zeros((cases, n_rows, 1), dtype=complex)
+        for k in range(n_rows):
+            top = min(m, n - 1 - k)
+            C[:, k, k:k + top + 1] = b[:top + 1].T
+            if m + k >= n:
+                C[:, k] -= b[n - k][:, None] * a[:n].T
+                D[:, k, 0] = b[n - k]
+        steps = np.append(_steps(values), step)
+        return (_TRACK_OUTPUTS[:n_rows], *_split_cases((A, B, C, D), steps))
+
+    return _kept((spec, values.tobytes(), v), build, _track_cache, TRACK_CACHE)
+
+
+@functools.lru_cache(maxsize=16)
+def _unit_filter_cached(spec, names, key):
+    values = np.frombuffer(key)
+    columns, _ = _cases(values)
+    cases = values.size + 1
+    p = dict(zip(names, columns))
+    # As _track_filter at v = 1: the corner polynomials of every case (the speed's case nominal).
+    pole_scales = [p[f"irregularity.pole_{i}"] / abs(g[0]) for i, g in enumerate(spec.poles, 1)]
+    zero_scales = [p[f"irregularity.zero_{i}"] / abs(g[0]) if abs(g[0]) > 0 else 1.0
+                   for i, g in enumerate(spec.zeros, 1)]
+    a1 = _corner_poly(spec.poles, pole_scales, 1.0)
+    b1 = _corner_poly(spec.zeros, zero_scales, 1.0)
+    n, m = len(a1) - 1, len(b1) - 1
+    stack = lambda poly: np.stack([np.broadcast_to(np.asarray(c, dtype=complex), (cases,)) for c in poly])  # noqa: E731
+    a1, b1 = stack(a1), stack(b1)
+    a1, b1 = np.concatenate([a1, a1[:, :1]], axis=1), np.concatenate([b1, b1[:, :1]], axis=1)  # + the speed's
+    pk = math.pi * np.append(p["irregularity.amplitude"], p["irregularity.amplitude"][0])
+    for x in (a1, b1, pk):
+        x.setflags(write=False)
+    return a1, b1, pk, cases + 1, 2 * (n - m) - 1, min(3, n - m + 1)
+
+
+def _unit_filter(spec, names, values):
+    """``(a(1), b0(1), πK, the number of cases, 2(n-m)-1, output rows)`` of the
+    filter at unit speed, per complex-step case (rows: ascending powers of s; columns: the
+    nominal case, one per spectrum parameter, and the speed's case, nominal here)."""
+    return _unit_filter_cached(spec, names, np.ascontiguousarray(values, dtype=float).tobytes())
+
+
+@functools.lru_cache(maxsize=32)
+def _eye(n):
+    eye = np.eye(n)
+    eye.setflags(write=False)
+    return eye
+
+
+@functools.lru_cache(maxsize=32)
+def _selection(track_out, v_out, outputs):
+    """The output rows of the system from the filter's outputs and the vehicle's: S_t, S_V."""
+    s_t, s_v = np.zeros((len(outputs), len(track_out))), np.zeros((len(outputs), len(v_out)))
+    for i, y in enumerate(outputs):
+        if y in v_out:
+            s_v[i, v_out.index(y)] = 1.0
+        else:
+            s_t[i, track_out.index(y)] = 1.0
+    return s_t, s_v
+
+
+@functools.lru_cache(maxsize=32)
+def _layout(names, hertz):
+    """The rows of ``names`` that the filter and the vehicle take (``(the spectrum's, the filter's
+    (the spectrum's and the speed, last), the vehicle's, the number of the vertical model's)``),
+    or ``None`` if a block's parameter is not among them."""
+    index = {name: j for j, name in enumerate(names)}
+    vkeys = _VERTICAL_KEYS + (("track.contact_stiffness",) if hertz else ())
+    if any(key not in index for key in (*vkeys, *_DRIVE_KEYS)):
+        return None
+    t_idx = [j for j, name in enumerate(names[:-1]) if name.startswith("irregularity.")]
+    return t_idx, [*t_idx, len(names) - 1], [index[key] for key in (*vkeys, *_DRIVE_KEYS)], len(vkeys)
+
+
+def _one_speed(scenario, spec, names, base, v, hertz, outputs):
+    """σ (n_out,) and ∂σ/∂θ (n_out, P) of each output at the one speed ``v`` [m/s].
+
+    The same numbers as :func:`_chunk` for one speed (the same model functions, complex
+    step, cascade and similarity transform; the same solves), with the parameters' derivatives
+    carried through the connection by its adjoint instead of one complex case each: the
+    built-in blocks under the paper's constant creep law (a law's drive, built per speed, or a
+    user's block reaches :func:`_system` as its ``parts`` instead). Returns ``None`` where a
+    parameter of the blocks is missing from ``names`` (the general route then serves).
+    """
+    layout = _layout(names, hertz)
+    if layout is None:
+        return None
+    t_idx, t_rows, V_idx, n_vert = layout
+    n_par = len(names)
+    track_out, (At, Bt, Ct, Dt), dtrack = _track_part(spec, tuple(names[j] for j in t_idx), base[t_idx], v)
+    v_in, V_out, (AV, BV, CV, DV), dV = _vehicle(base[V_idx[:n_vert]], base[V_idx[n_vert:]], hertz)
+    if any(u not in track_out for u in v_in):
+        raise SignalError(
+            "input 'ddu' of the vertical model is produced by no block (the rail acceleration is not a finite "
+            "signal for a spectrum falling only as Ω⁻²; use a Hertz contact, `contact_stiffness` [N/m])")
+    sel = [track_out.index(u) for u in v_in]
+    if sel == list(range(len(sel))):  # the filter's first outputs (always, u du ddu or u): a view
+        sel = slice(0, len(sel))
+    Cts, Dts = Ct[sel], Dt[sel]
+    s_t, s_v = _selection(track_out, V_out, outputs)
+    u_row = Ct[track_out.index("u")]
+    nt = At.shape[0]
+    n = nt + AV.shape[0]
+    t, V = slice(0, nt), slice(nt, n)
+    # The series connection filter → vehicle, as _system forms it, with the displacements z, z_k
+    # (the vehicle's first two states) measured from the profile: A' = T A T⁻¹, B' = T B,
+    # c' = c T⁻¹ with T = I - E, T⁻¹ = I + E, E the u row in the rows of z and z_k. A has no
+    # block [t, V], so the transform moves the block [V, t] of A, the rows z, z_k of B and the
+    # columns t of c only (the same operations in the same order as _system).
+    X = BV @ Cts
+    X[:2] -= u_row @ At
+    w = AV[:, 0] + AV[:, 1]
+    X += w[:, None] * u_row
+    a = np.zeros((n, n))
+    a[t, t] = At
+    a[V, t] = X
+    a[V, V] = AV
+    BVD = BV @ Dts
+    BVD[:2] -= u_row @ Bt
+    b = np.concatenate([Bt, BVD])
+    c_V = s_v @ CV
+    c_t = s_t @ Ct + s_v @ (DV @ Cts)
+    cz = c_V[:, 0] + c_V[:, 1]
+    c_t += cz[:, None] * u_row
+    c = np.concatenate([c_t, c_V], axis=1)
+    D = s_t @ Dt + s_v @ (DV @ Dts)
+    if np.count_nonzero(D):
+        i = int(np.flatnonzero(D[:, 0])[0])
+        raise ParameterError(
+            f"σ of output {outputs[i]!r} is infinite at {v:g} [m/s]: it has a white-noise component "
+            "(with rigid contact the wheel force does; set track.contact_stiffness [N/m])")
+    P, Ls = _gramians(a, b, c, lambda: _unstable(scenario, v), v)
+    n_out = len(outputs)
+    Ls = Ls[0][None] if n_out == 1 else np.stack(Ls)  # (outputs, n, n)
+    cp = c @ P
+    var = np.einsum("ij,ij->i", cp, c)
+    # The gradient of each σ² with respect to A', B', c' is 2 (L P, L B, c P in its own row).
+    GA = Ls @ P
+    GB = Ls @ b
+    if n_out == 1:
+        GC = cp[None]
+    else:
+        GC = np.zeros((n_out, n_out, n))
+        GC[np.arange(n_out), np.arange(n_out)] = cp
+    # Back through the transform and the connection (the product rule in reverse), to the
+    # gradient with respect to the filter's matrices (g_u: its u row through E) and the vehicle's.
+    GX, GBV, GCt = GA[:, V, t], GB[:, V], GC[:, :, t]
+    GXz, GBz = GX[:, 0] + GX[:, 1], GBV[:, 0] + GBV[:, 1]
+    gAt = GA[:, t, t] - u_row[:, None] * GXz[:, None, :]
+    gBt = GB[:, t] - u_row[:, None] * GBz[:, None, :]
+    g_u = w @ GX - GXz @ At.T - GBz * Bt[:, 0] + cz @ GCt
+    gAV = GA[:, V, V].copy()
+    GXu = GX @ u_row
+    gAV[:, :, 0] += GXu
+    gAV[:, :, 1] += GXu
+    gBV = GX @ Cts.T + GBV @ Dts.T
+    svGCt = s_v.T @ GCt
+    gCts = BV.T @ GX + DV.T @ svGCt
+    gCV = GC[:, :, V].copy()
+    GCu = GCt @ u_row
+    gCV[:, :, 0] += GCu
+    gCV[:, :, 1] += GCu
+    gCt = s_t.T @ GCt
+    gCt[:, sel] += gCts
+    gCt[:, track_out.index("u")] += g_u
+    gDt = np.zeros((n_out, *Dt.shape))
+    gDt[:, sel] = BV.T @ GBV
+    g_track = np.concatenate([gAt.reshape(n_out, -1), gBt.reshape(n_out, -1), gCt.reshape(n_out, -1),
+                              gDt.reshape(n_out, -1)], axis=1)
+    g_vehicle = np.concatenate([gAV.reshape(n_out, -1), gBV.reshape(n_out, -1),
+                                (s_v.T @ gCV).reshape(n_out, -1), (svGCt @ Cts.T).reshape(n_out, -1)], axis=1)
+    dvar = np.zeros((n_out, n_par))
+    dvar[:, t_rows] = g_track @ dtrack.T
+    dvar[:, V_idx] = g_vehicle @ dV.T
+    sd = np.sqrt(var)
+    return sd, dvar / sd[:, None]  # ∂σ = ∂σ²/(2σ), ∂σ² = 2 (…)
 
 # -- the solves --------------------------------------------------------------------------------------
 
@@ -488,6 +859,10 @@ class SensitivityResult:
     dynamic_factor, d_dynamic_factor, elasticity_dynamic_factor : ndarray or None
         :math:`d = 1 + k\sigma_M/M_0` (S,), :math:`\partial d/\partial\theta` (S, P) and
         :math:`(\theta/d)\,\partial d/\partial\theta` (S, P); ``None`` without ``M``.
+    derivatives : dict or None
+        ``{"track", "vertical", "drive": how its matrix derivatives were formed}`` where a
+        creep law, relaxation or a user's block is differentiated (``None`` otherwise: complex
+        step throughout).
 
     Examples
     --------
@@ -511,6 +886,7 @@ class SensitivityResult:
     dynamic_factor: np.ndarray | None
     d_dynamic_factor: np.ndarray | None
     elasticity_dynamic_factor: np.ndarray | None
+    derivatives: dict | None = None
 
     def ranked(self, index, output=None, *, of="sigma"):
         """``[(parameter, elasticity), …]`` at speed number ``index``, largest magnitude first.
@@ -591,7 +967,7 @@ def _outputs(outputs):
 
 
 @guarded("the sensitivities of the scenario")
-def sensitivity(scenario, speeds=None, outputs=None, *, k=3.0, bogie=None):
+def sensitivity(scenario, speeds=None, outputs=None, *, k=3.0, bogie=None, vertical=None, drive=None):
     r"""Exact sensitivities of σ of each output and of the dynamic factor to every parameter.
 
     At each speed one Schur form of the system matrix serves two Lyapunov solves, the
@@ -605,8 +981,10 @@ def sensitivity(scenario, speeds=None, outputs=None, *, k=3.0, bogie=None):
     Parameters
     ----------
     scenario : Scenario
-        The built-in model (rigid or Hertz contact); the bogie and replacement blocks
-        are not covered.
+        The built-in model (rigid or Hertz contact), with any creep law (``"kalker"``,
+        ``"polach"`` and its presets: the law's parameters are parameters too, its
+        linearisation at the operating point of each speed is differentiated through the
+        implicit function) and creep relaxation (``relaxation_length``).
     speeds : sequence of float, optional
         Running speeds [m/s]; the scenario's own by default. Any number: the matrices
         are built batched, about ten thousand speeds in a few seconds.
@@ -624,6 +1002,14 @@ def sensitivity(scenario, speeds=None, outputs=None, *, k=3.0, bogie=None):
         delayed cross terms. Its builder is not complex-step ready: the matrix
         derivatives are central differences (relative accuracy ~1e-9 instead of ~1e-15),
         one speed at a time.
+    vertical, drive : BlockModel or control.StateSpace, optional
+        A user's block in place of the built-in one, as in :func:`~railstoch.evaluate`:
+        a :class:`~railstoch.BlockModel`'s parameters given by numbers are parameters
+        ``"drive.<name>"`` (``"vertical.<name>"``) and replace the scenario's fields of the
+        block it stands for; those that follow a field or the speed add to that field's
+        derivative. Its matrices are differentiated by complex step if its function is
+        complex-analytic, else by central differences (``result.derivatives`` says which).
+        A fixed ``StateSpace`` has no parameters of its own.
 
     Returns
     -------
@@ -651,16 +1037,25 @@ def sensitivity(scenario, speeds=None, outputs=None, *, k=3.0, bogie=None):
     [0.0, 0.0]
     >>> round(float(res.sigma["M"][1]), 2)  # as analyze()
     184.17
+
+    Under Kalker's law the slope k_x/v does not depend on μ0 either (σ_M ∝ μ0 again); the
+    creep stiffness k_x is a parameter, the paper's β enters nothing:
+
+    >>> import dataclasses
+    >>> sc = default_scenario()
+    >>> kalker = sc.replace(adhesion=dataclasses.replace(sc.adhesion, law="kalker", creep_stiffness=3.6e7))
+    >>> res = sensitivity(kalker, [20.0])
+    >>> e = dict(res.ranked(0))
+    >>> round(e["adhesion.adhesion_coefficient"], 9), e["adhesion.creep_slope"]
+    (1.0, 0.0)
     """
     scenario = instance("scenario", scenario, Scenario, "a Scenario")
-    if adhesion_laws.speed_dependent(scenario.adhesion):
-        raise ParameterError(
-            f"sensitivity differentiates the paper's constant creep law without relaxation; this scenario has "
-            f"adhesion.law = {adhesion_laws.law_name(scenario.adhesion)!r}, relaxation_length = "
-            f"{scenario.adhesion.relaxation_length!r} [m], whose per-speed linearisation is not differentiated")
     if bogie is None:  # the scenario's own [bogie] section, if it has one
         bogie = getattr(scenario, "bogie", None)
-    if bogie is None:
+    parts = _sensitivity_laws.parts_for(scenario, bogie, vertical, drive)  # a law's drive, a user's block
+    if parts is not None:
+        outputs = parts.outputs(outputs)
+    elif bogie is None:
         outputs = _outputs(("M",) if outputs is None else outputs)
     else:
         outputs = ("M_1",) if outputs is None else tuple([outputs] if isinstance(outputs, str) else outputs)
@@ -678,6 +1073,8 @@ def sensitivity(scenario, speeds=None, outputs=None, *, k=3.0, bogie=None):
         return _bogie_sensitivity(scenario, bogie, speeds, outputs, k)
     spec = _factored(scenario.irregularity)
     table = _parameter_table(scenario, spec)
+    if parts is not None:
+        table = parts.table(table)
     names = (*table, "speed")
     units = tuple(unit for _, unit in table.values()) + ("m/s",)
     base = np.array([value for value, _ in table.values()])
@@ -686,10 +1083,19 @@ def sensitivity(scenario, speeds=None, outputs=None, *, k=3.0, bogie=None):
     S = speeds.size
     d_sigma = {y: np.zeros((S, n_par)) for y in outputs}
     sigma = {y: np.zeros(S) for y in outputs}
-    for start in range(0, S, CHUNK):
-        v = speeds[start:start + CHUNK]
-        _chunk(scenario, spec, names, base, v, hertz, outputs, sigma, d_sigma, start)
-    return _result(scenario, speeds, names, units, base, outputs, sigma, d_sigma, k)
+    # One speed of the built-in model: the nominal connection and its adjoint (None where it does
+    # not apply: then the chunks; a law's drive or a user's block comes as ``parts``, through them).
+    one = (_one_speed(scenario, spec, names, base, float(speeds[0]), hertz, outputs)
+           if S == 1 and parts is None else None)
+    if one is not None:
+        for i, y in enumerate(outputs):
+            sigma[y][0], d_sigma[y][0] = one[0][i], one[1][i]
+    else:
+        for start in range(0, S, CHUNK):
+            v = speeds[start:start + CHUNK]
+            _chunk(scenario, spec, names, base, v, hertz, outputs, sigma, d_sigma, start, parts)
+    result = _result(scenario, speeds, names, units, base, outputs, sigma, d_sigma, k)
+    return result if parts is None else dataclasses.replace(result, derivatives=parts.derivatives())
 
 
 def _result(scenario, speeds, names, units, base, outputs, sigma, d_sigma, k):
@@ -721,11 +1127,12 @@ def _steps(base):
     return COMPLEX_STEP * np.where(base != 0, np.abs(base), 1.0)
 
 
-def _chunk(scenario, spec, names, base, v, hertz, outputs, sigma, d_sigma, start):
+def _chunk(scenario, spec, names, base, v, hertz, outputs, sigma, d_sigma, start, parts=None):
     """Fill ``sigma`` and ``d_sigma`` for the speeds ``v`` (rows ``start``…).
 
     Case 0 is the nominal model, case 1 + j the model with parameter j moved by a
     complex step: one batched build gives the matrices and all their derivatives.
+    ``parts`` as in :func:`_system`.
     """
     S, n_par = v.size, len(names)
     K = n_par + 1
@@ -747,7 +1154,7 @@ def _chunk(scenario, spec, names, base, v, hertz, outputs, sigma, d_sigma, start
     speed = np.repeat(v[:, None], K, axis=1).astype(complex)
     speed[:, -1] += 1j * COMPLEX_STEP * v
     track["speed"] = speed
-    Ac, Bc, Cc, Dc = _system(spec, track, blocks, K, hertz, outputs, block_key)
+    Ac, Bc, Cc, Dc = _system(spec, track, blocks, K, hertz, outputs, block_key, parts)
     A, B, C, D = Ac[:, 0].real, Bc[:, 0].real, Cc[:, 0].real, Dc[:, 0].real
     h = np.empty((S, n_par))
     h[:, :-1] = steps

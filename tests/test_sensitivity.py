@@ -281,31 +281,67 @@ def test_many_speeds_in_chunks_equal_one_by_one(monkeypatch):
             np.testing.assert_allclose(many.sigma[y][s], r.sigma[y][0], rtol=1e-13)
 
 
-def test_kept_blocks_give_the_numbers_of_a_fresh_build():
-    # The vertical and drive blocks of a vehicle are kept between calls (they depend on no speed):
-    # a call that finds them must give exactly the numbers of one that builds them, a changed
-    # parameter must not find another vehicle's blocks, and the kept arrays cannot be altered.
+
+@pytest.mark.parametrize("make, outputs", [(default_scenario, ("M", "z", "dz_k", "u")),
+                                           (hertz_scenario, ("M", "T", "omega", "z_p", "du")),
+                                           (custom_scenario, ("M", "F_k"))])
+def test_one_speed_route_equals_the_batched_cascade(make, outputs):
+    # One speed goes through the nominal connection and its adjoint (_one_speed), several through
+    # the complex-step cases of every parameter in the cascade (_chunk): two routes to the same
+    # derivatives. The matrices agree to rounding (the products of the connection are associated
+    # differently), the solves are the same: σ to 1e-13 (ε amplified by the Lyapunov operator's
+    # condition; the creep force F_k, a small difference of large correlated terms, is itself only
+    # accurate to ~1e-13 on either route: 8e-14 from covariance() at 4 m/s; M agrees to 1e-15),
+    # the elasticities to 1e-11 (each summed over ~n² terms in another order, ε·cond ~1e-12
+    # relative to σ; observed ≤ 1e-12).
+    module = importlib.import_module("railstoch.sensitivity")
+    sc = make()
+    for speed in (4.0, 55.0):
+        res = sensitivity(sc, [speed], outputs=outputs)
+        spec = _factored(sc.irregularity)
+        names, base = res.parameters, res.values[0, :-1]
+        sigma = {y: np.zeros(1) for y in outputs}
+        d_sigma = {y: np.zeros((1, len(names))) for y in outputs}
+        module._chunk(sc, spec, names, base, np.array([speed]), sc.track.contact_stiffness is not None, outputs,
+                      sigma, d_sigma, 0)
+        for y in outputs:
+            np.testing.assert_allclose(res.sigma[y], sigma[y], rtol=1e-13)
+            np.testing.assert_allclose(res.elasticity[y][0], res.values[0] * d_sigma[y][0] / sigma[y][0],
+                                       rtol=0, atol=1e-11)
+
+@pytest.mark.parametrize("speeds, store, bound", [([25.0], "_part_cache", "PART_CACHE"),
+                                                  ([25.0, 40.0], "_block_cache", "BLOCK_CACHE")])
+def test_kept_blocks_give_the_numbers_of_a_fresh_build(speeds, store, bound):
+    # The vertical and drive blocks of a vehicle are kept between calls (they depend on no speed;
+    # one speed and several take different routes, each with its own store): a call that finds
+    # them must give exactly the numbers of one that builds them, a changed parameter must not
+    # find another vehicle's blocks, and the kept arrays cannot be altered.
     module = importlib.import_module("railstoch.sensitivity")
     sc = default_scenario()
-    module._block_cache.clear()
-    first = sensitivity(sc, [25.0])
-    again = sensitivity(sc, [25.0])
-    module._block_cache.clear()
-    fresh = sensitivity(sc, [25.0])
+    module._forget_blocks()
+    first = sensitivity(sc, speeds)
+    again = sensitivity(sc, speeds)
+    module._forget_blocks()
+    fresh = sensitivity(sc, speeds)
     for res in (first, again):
         np.testing.assert_array_equal(res.d_sigma["M"], fresh.d_sigma["M"])  # the same arithmetic
         np.testing.assert_array_equal(res.sigma["M"], fresh.sigma["M"])
     stiffer = sc.replace(drive=dataclasses.replace(sc.drive, shaft_stiffness=3.3e6))
-    changed = sensitivity(stiffer, [25.0])
-    module._block_cache.clear()
-    np.testing.assert_array_equal(changed.d_sigma["M"], sensitivity(stiffer, [25.0]).d_sigma["M"])
+    changed = sensitivity(stiffer, speeds)
+    module._forget_blocks()
+    np.testing.assert_array_equal(changed.d_sigma["M"], sensitivity(stiffer, speeds).d_sigma["M"])
     assert changed.sigma["M"][0] != fresh.sigma["M"][0]
-    for matrices in next(iter(module._block_cache.values()))[2:]:
+    kept = getattr(module, store)
+    arrays = [x for entry in kept.values() for x in entry if isinstance(x, np.ndarray)]
+    arrays += [y for entry in kept.values() for x in entry if isinstance(x, (list, tuple)) for y in x
+               if isinstance(y, np.ndarray)]
+    assert arrays
+    for matrix in arrays:
         with pytest.raises(ValueError, match="read-only"):
-            matrices[0][...] = 0.0
-    for i in range(module.BLOCK_CACHE + 3):  # the store stays bounded
-        sensitivity(sc.replace(drive=dataclasses.replace(sc.drive, shaft_damping=400.0 + i)), [25.0])
-    assert len(module._block_cache) == module.BLOCK_CACHE
+            matrix[...] = 0.0
+    for i in range(getattr(module, bound) + 3):  # the store stays bounded
+        sensitivity(sc.replace(drive=dataclasses.replace(sc.drive, shaft_damping=400.0 + i)), speeds)
+    assert len(kept) == getattr(module, bound)
 
 
 def test_ranked_and_json_rows():
@@ -518,15 +554,3 @@ def test_bogie_json_names_and_ranking():
     entry = row["sensitivity"]["bogie.frame_mass"]
     assert {"d_sigma_M_2", "d_sigma_T_1", "elasticity_T_1"} <= set(entry)
     assert res.ranked(0)[0] == res.ranked(0, "M_2")[0]
-
-
-@pytest.mark.parametrize("changes", [dict(law="kalker", creep_stiffness=3.6e7), dict(relaxation_length=0.1)])
-def test_a_speed_dependent_creep_law_is_refused_in_one_line(changes):
-    # The per-speed linearisation of a law (or the lag L/v) is not differentiated: refusing is the
-    # only honest answer (ignoring the lag would give the constant law's σ, 102.70 for 102.76 N m).
-    sc = default_scenario()
-    sc = sc.replace(adhesion=dataclasses.replace(sc.adhesion, **changes))
-    with pytest.raises(ParameterError, match="constant creep law without relaxation") as info:
-        sensitivity(sc, [20.0])
-    assert "\n" not in str(info.value)
-    assert analyze(sc, [20.0])[0].sigma_M > 0  # the scenario itself is valid
