@@ -16,7 +16,12 @@ Three steps (documented with their derivations in ``docs/studies.md``):
    polynomial matrix :math:`P(s) = s^2 M + s K + S` (a cyclic coordinate's column is
    divided by :math:`s`).
 3. :func:`h2_integral` evaluates :math:`\frac{1}{2\pi}\int |b(i\omega)/a(i\omega)|^2 d\omega`
-   by Åström's Routh-table recursion, which also decides Hurwitz stability.
+   by Åström's Routh-table recursion, which also decides Hurwitz stability (and, on request,
+   bounds the rounding of its numerator recursion).
+
+For the study engine's first-pass bound, :func:`enclose` and :func:`sup_ratio` bound suprema of
+ratios of block polynomials on the imaginary axis from above, rigorously (:func:`ratio_bound`
+for one pair).
 """
 
 from __future__ import annotations
@@ -38,6 +43,10 @@ __all__ = [
     "polymul",
     "h2_integral",
     "ratio_bound",
+    "frequency_grid",
+    "enclose",
+    "block_ratios",
+    "sup_ratio",
 ]
 
 
