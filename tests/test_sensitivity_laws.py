@@ -181,6 +181,8 @@ def test_preset_fields_are_parameters():
         assert res.values[0, j] == value
     j = res.parameters.index("adhesion.static_friction")
     assert res.d_sigma["M"][0, j] != 0.0
+    assert res.derivatives == {"track": "complex step", "vertical": "complex step", "drive": "complex step"}
+    assert sensitivity(rs.default_scenario(), [20.0]).derivatives is None  # the paper's law: no report needed
 
 
 def test_polach_near_the_optimum_still_matches_central_differences():
