@@ -92,6 +92,28 @@ ADHESION_PRESETS = {
                    "adhesion_reduction": 0.30, "slip_reduction": 0.10},
 }
 
+#: The fields a preset fills: the keys of every entry of :data:`ADHESION_PRESETS`.
+PRESET_FIELDS = tuple(dict.fromkeys(key for values in ADHESION_PRESETS.values() for key in values))
+
+
+class PresetValue(float):
+    """A field value that ``Adhesion.preset`` filled in, not one the user gave: a float that
+    remembers where it came from.
+
+    ``dataclasses.replace`` hands every field value back to ``Adhesion`` as it is, so a copy
+    with another preset (or law) can tell the values to fill again from those to keep; a
+    plain ``float(value)`` is a value given. In every computation it is the float it holds.
+
+    Examples
+    --------
+    >>> x = PresetValue(0.55)
+    >>> x, x == 0.55, type(x * 2) is float
+    (0.55, True, True)
+    """
+
+    __slots__ = ()
+
+
 #: Step of the complex-step derivative [in units of the variable]: the derivative
 #: Im f(x + ih)/h has no subtraction, so its error is O(h²) relative with no rounding
 #: penalty; 1e-30 of the variable puts the O(h²) term far below the double precision.

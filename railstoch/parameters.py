@@ -12,7 +12,7 @@ import dataclasses
 
 from ._errors import ParameterError
 from ._validate import finite, nonnegative, positive
-from .adhesion import ADHESION_LAWS, ADHESION_PRESETS, law_name, operating_point
+from .adhesion import ADHESION_LAWS, ADHESION_PRESETS, PRESET_FIELDS, PresetValue, law_name, operating_point
 
 __all__ = [
     "GRAVITY",
@@ -502,6 +502,12 @@ class Adhesion:
         The creep-force law; ``None`` (stored for ``"constant"`` too) is the paper's.
     preset : {None, "polach_dry", "polach_wet"}
         Polach's recommended dry or wet parameter set; fills the Polach fields left unset.
+        A value given explicitly wins over the preset. The values the preset filled are
+        marked as such (:class:`~railstoch.adhesion.PresetValue`, a float), and
+        ``dataclasses.replace`` carries the mark over: a copy with another ``preset`` (or
+        with ``preset=None`` and another ``law``) fills them again from the new preset (or
+        drops them), while the values given explicitly stay. A value read from a preset's
+        field and passed on keeps the mark; pass ``float(value)`` to give it explicitly.
     creep_stiffness : float or None
         :math:`k_x` [N], the longitudinal creep stiffness of the wheelset at
         :math:`T_0` (twice Kalker's :math:`f_{11}` of one wheel): law ``"kalker"``, and
@@ -536,6 +542,12 @@ class Adhesion:
     >>> p = Adhesion(0.0, 0.2, 2e5, law="polach", preset="polach_wet", creep_stiffness=3.6e7)
     >>> p.static_friction, p.friction_decay, p.adhesion_reduction
     (0.3, 0.2, 0.3)
+    >>> import dataclasses
+    >>> dry = Adhesion(0.0, 0.2, 2e5, law="polach", preset="polach_dry", creep_stiffness=3.6e7,
+    ...                friction_decay=0.5)
+    >>> wet = dataclasses.replace(dry, preset="polach_wet")  # the filled values follow the preset
+    >>> wet.static_friction, wet.friction_decay  # (μs of wet rail; B was given, it stays)
+    (0.3, 0.5)
     >>> Adhesion(0.0, 0.2, 2e5, law="kalker")
     Traceback (most recent call last):
     ...
@@ -595,6 +607,11 @@ class Adhesion:
     def __post_init__(self):
         if self.law == "constant":
             object.__setattr__(self, "law", None)  # one spelling of the paper's law (see `law`)
+        # A value an earlier preset filled (dataclasses.replace hands it back, marked) is no value
+        # given: the preset of this instance, if any, fills it again (see `preset`).
+        for key in PRESET_FIELDS:
+            if isinstance(getattr(self, key), PresetValue):
+                object.__setattr__(self, key, None)
         _check(self, self._extra)
 
     def _extra(self):
@@ -607,7 +624,7 @@ class Adhesion:
                 raise ParameterError(f"`preset` {self.preset!r} is a parameter set of law 'polach', got law {law!r}")
             for key, value in ADHESION_PRESETS[self.preset].items():
                 if getattr(self, key) is None:
-                    object.__setattr__(self, key, value)
+                    object.__setattr__(self, key, PresetValue(value))
         if law != "polach":
             for key in polach_fields:
                 if getattr(self, key) is not None:

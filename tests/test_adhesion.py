@@ -297,6 +297,65 @@ def test_scenario_file_chooses_the_law_and_its_preset(tmp_path):
     assert rs.default_scenario().adhesion.law is None  # today's scenarios: the paper's law
 
 
+# -- a preset changed in a copy: its values follow, the values given stay ---------------------
+
+
+def polach(preset, **changes):
+    """A Polach law of the given preset, μ0 below both optima (wet: 0.229 at 20 m/s)."""
+    return law(law="polach", preset=preset, creep_stiffness=KX, adhesion_coefficient=0.12, **changes)
+
+
+def test_a_copy_with_another_preset_takes_that_presets_values():
+    wet = dataclasses.replace(polach("polach_dry"), preset="polach_wet")
+    for key, value in laws.ADHESION_PRESETS["polach_wet"].items():
+        assert getattr(wet, key) == value, key
+    assert wet == polach("polach_wet")  # the very Adhesion built with that preset
+    assert sigma_m(rs.default_scenario().replace(adhesion=wet), 20.0) == \
+        sigma_m(rs.default_scenario().replace(adhesion=polach("polach_wet")), 20.0)  # same numbers: same σ
+
+
+def test_values_given_explicitly_win_over_the_preset_in_a_copy():
+    given = polach("polach_dry", friction_decay=0.5)
+    wet = dataclasses.replace(given, preset="polach_wet")
+    assert wet.friction_decay == 0.5  # given: kept
+    assert (wet.static_friction, wet.adhesion_reduction) == (0.30, 0.30)  # filled: the wet preset's
+    # A value replaced in a copy is given too, and stays through a later change of preset.
+    mu_s = dataclasses.replace(polach("polach_dry"), static_friction=0.5)
+    assert dataclasses.replace(mu_s, preset="polach_wet").static_friction == 0.5
+
+
+def test_a_copy_with_another_law_drops_the_presets_values():
+    kalker = dataclasses.replace(polach("polach_dry"), law="kalker", preset=None)
+    assert kalker == law(law="kalker", creep_stiffness=KX, adhesion_coefficient=0.12)
+    with pytest.raises(rs.ParameterError, match=r"law 'polach' needs `static_friction` \[-\] \(or a `preset`"):
+        dataclasses.replace(polach("polach_dry"), preset=None)  # the values were the preset's: gone with it
+    with pytest.raises(rs.ParameterError, match=r"`preset` 'polach_dry' is a parameter set of law 'polach'"):
+        dataclasses.replace(polach("polach_dry"), law="kalker")  # the preset itself was given: it stays
+
+
+def test_scenario_replace_with_another_preset_matches_the_file_with_it(tmp_path):
+    import pickle
+    import tomllib
+
+    dry = rs.parse_scenario(tomllib.loads(POLACH_TOML))
+    wet_file = rs.parse_scenario(tomllib.loads(POLACH_TOML.replace("polach_dry", "polach_wet")
+                                               .replace("adhesion_coefficient = 0.3", "adhesion_coefficient = 0.2")))
+    wet = dry.replace(adhesion=dataclasses.replace(dry.adhesion, preset="polach_wet", adhesion_coefficient=0.2))
+    assert wet.adhesion == wet_file.adhesion
+    assert sigma_m(wet, 20.0) == sigma_m(wet_file, 20.0)  # same law, same numbers: the same σ
+    # The mark survives pickling (the study engine's worker processes), so a copy made there follows too.
+    copied = pickle.loads(pickle.dumps(dry.adhesion))
+    assert dataclasses.replace(copied, preset="polach_wet", adhesion_coefficient=0.2).static_friction == 0.30
+
+
+def test_a_study_cannot_vary_the_preset_but_its_values():
+    sc = rs.default_scenario().replace(adhesion=polach("polach_dry"))
+    with pytest.raises(rs.ParameterError, match=r"unknown study field 'adhesion.preset'"):
+        rs.sweep(sc, [20.0], vary={"adhesion.preset": ["polach_dry", "polach_wet"]})
+    res = rs.sweep(sc, [20.0], vary={"adhesion.static_friction": [0.30, 0.55]})
+    assert len(res) == 2
+
+
 @pytest.mark.parametrize("edit, message", [
     (("preset = \"polach_dry\"", "preset = \"icy\""), r"`preset` must be one of 'polach_dry', 'polach_wet'"),
     (("law = \"polach\"", "law = \"pacejka\""), r"`law` must be one of 'constant', 'kalker', 'polach'"),
