@@ -328,11 +328,14 @@ def _irregularity(section, where):
         raise _extreme(where, "irregularity", exc) from None
 
 
-def parse_scenario(data, *, source="<dict>", base_dir=None):
+def parse_scenario(data, *, source="<dict>", base_dir=None, speeds=None):
     """Build a :class:`Scenario` from the parsed TOML ``data`` (a dict).
 
     A relative ``[irregularity] profile`` path is taken from ``base_dir`` (the
-    scenario file's directory; default the current directory).
+    scenario file's directory; default the current directory). ``speeds`` [m/s], if
+    given, are the speeds analysed instead of ``[analysis] speeds`` (a command's
+    ``--speeds``): the scenario holds them, and the checks at each speed (an effort
+    beyond the adhesion optimum) apply to them, not to the file's list.
 
     Raises
     ------
@@ -353,6 +356,7 @@ def parse_scenario(data, *, source="<dict>", base_dir=None):
     railstoch.ScenarioError: scenario <dict>: missing key [drive] shaft_stiffness [N m/rad]
     """
     where = f"scenario {source}"
+    speeds_analysed = speeds
     if not isinstance(data, dict):
         raise ScenarioError(f"{where}: must be a table of sections")
     bogie = parse_bogie_section(data["bogie"], where) if "bogie" in data else None
@@ -397,6 +401,8 @@ def parse_scenario(data, *, source="<dict>", base_dir=None):
         raise ScenarioError(f"{where}: [adhesion] `law` other than 'constant' and {key_text('adhesion', 'relaxation_length')} are for "
                             "one wheelset: the bogie model has the paper's constant creep slope (remove [bogie])")
     speeds = _speeds(sections["analysis"]["speeds"], where)
+    if speeds_analysed is not None:
+        speeds = tuple(check_speed("speeds", v) for v in speeds_analysed)
     m0 = mean_shaft_torque(adhesion, vehicle.wheel_radius)
     if not (math.isfinite(m0) and m0 > 0):
         raise ScenarioError(
@@ -411,8 +417,8 @@ def parse_scenario(data, *, source="<dict>", base_dir=None):
                     bogie=bogie)
 
 
-def load_scenario(path):
-    """Read and check a scenario TOML file.
+def load_scenario(path, *, speeds=None):
+    """Read and check a scenario TOML file; ``speeds`` [m/s] as in :func:`parse_scenario`.
 
     Raises
     ------
@@ -445,7 +451,7 @@ def load_scenario(path):
         raise ScenarioError(f"scenario {path}: invalid TOML ({exc})") from None
     except RecursionError:
         raise ScenarioError(f"scenario {path}: invalid TOML (arrays or tables nested too deeply)") from None
-    return parse_scenario(data, source=str(path), base_dir=path.parent)
+    return parse_scenario(data, source=str(path), base_dir=path.parent, speeds=speeds)
 
 
 def _read_text(path):

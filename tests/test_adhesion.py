@@ -415,6 +415,32 @@ def test_analyze_refuses_an_effort_beyond_the_optimum(tmp_path, capsys):
     assert out == "" and len(err.strip().splitlines()) == 1 and "adhesion optimum" in err
 
 
+#: μ0 between the utilisable adhesion of the dry preset at 30 m/s (0.380) and at 20 m/s (0.404):
+#: from adhesion_optimum(POLACH_TOML's law, T0, v), which falls with the speed.
+BEYOND_AT_30 = POLACH_TOML.replace("adhesion_coefficient = 0.3", "adhesion_coefficient = 0.39")
+
+
+def test_the_optimum_is_checked_at_the_speeds_analysed(tmp_path, capsys):
+    path = tmp_path / "polach.toml"
+    path.write_text(BEYOND_AT_30, encoding="utf-8")
+    assert "0.39" in BEYOND_AT_30 and "speeds = [10.0, 20.0, 30.0, 40.0]" in BEYOND_AT_30
+    with pytest.raises(rs.ScenarioError, match=r"\[adhesion\] at `speed` 30 \[m/s\] .* beyond the adhesion optimum"):
+        rs.load_scenario(path)  # the file's own speeds
+    assert rs.load_scenario(path, speeds=(10.0, 20.0)).speeds == (10.0, 20.0)
+    with pytest.raises(rs.ScenarioError, match=r"\[adhesion\] at `speed` 40 \[m/s\] .* beyond the adhesion optimum"):
+        rs.load_scenario(path, speeds=(10.0, 40.0))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        assert main(["analyze", str(path), "--speeds", "10,20"]) == 0
+        assert capsys.readouterr().out.count("∂F/∂w") == 2
+        assert main(["analyze", str(path), str(path), "--speeds", "10,20"]) == 0  # a comparison of files too
+        capsys.readouterr()
+    for extra in ([], ["--speeds", "10,40"]):
+        assert main(["analyze", str(path), *extra]) == 2
+        out, err = capsys.readouterr()
+        assert out == "" and len(err.strip().splitlines()) == 1 and "adhesion optimum" in err
+
+
 # -- a traction controller closed around the drive ------------------------------------------------
 
 

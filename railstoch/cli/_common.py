@@ -30,10 +30,11 @@ def add_scenario_argument(parser):
     )
 
 
-def scenario_from(args):
-    """The one scenario of a command: its file, or the embedded default."""
+def scenario_from(args, speeds=None):
+    """The one scenario of a command: its file, or the embedded default; with ``speeds`` [m/s]
+    (a ``--speeds`` that replaces the file's) checked at those speeds, not at the file's."""
     path = args.scenario if hasattr(args, "scenario") else (args.scenarios[0] if args.scenarios else None)
-    return default_scenario() if path is None else load_scenario(path)
+    return default_scenario() if path is None else load_scenario(path, speeds=speeds)
 
 
 def parse_values(text, name, unit):

@@ -96,15 +96,16 @@ def _with_spectrum(scenario, name):
     return scenario.replace(irregularity=spectrum), label
 
 
-def bases(paths, categorical):
-    """The bases of a comparison: every scenario file with every listed spectrum.
+def bases(paths, categorical, speeds=None):
+    """The bases of a comparison: every scenario file with every listed spectrum (checked at
+    ``speeds`` [m/s] instead of the file's, when a ``--speeds`` replaces them).
 
     Examples
     --------
     >>> [b.label() for b in bases([], {"irregularity.spectrum": ["german-low", "fra-4"]})]
     ['german-low', 'fra-4 (λ0 = 300 [m])']
     """
-    scenarios = [load_scenario(path) for path in paths] if paths else [default_scenario()]
+    scenarios = [load_scenario(path, speeds=speeds) for path in paths] if paths else [default_scenario()]
     spectra = categorical.get("irregularity.spectrum")
     out = []
     for scenario in scenarios:
@@ -130,8 +131,8 @@ def run_analyze_comparison(args, format_table):
     if numeric:
         raise ParameterError(f"analyze compares scenarios and spectra only (--vary {', '.join(CATEGORICAL)}); "
                              f"vary {shown(numeric[0].partition('=')[0])} with railstoch sweep")
-    the_bases = bases(args.scenarios, categorical)
     speeds = parse_speeds(args.speeds) if args.speeds is not None else None
+    the_bases = bases(args.scenarios, categorical, speeds)
     k = positive("k", args.k, "-")
     if args.out is not None:
         check_report_directory(args.out, force=args.force)  # fail before the computation, not after it

@@ -95,8 +95,9 @@ def run(args):
         raise ParameterError("--hz draws the PSD figure of --out DIR against f [Hz]; give --out DIR")
     if is_comparison(args):
         return run_analyze_comparison(args, format_table)
-    scenario = scenario_from(args)
-    speeds = parse_speeds(args.speeds) if args.speeds is not None else scenario.speeds
+    given = parse_speeds(args.speeds) if args.speeds is not None else None
+    scenario = scenario_from(args, given)  # a file's speeds that --speeds replaces are not checked
+    speeds = given if given is not None else scenario.speeds
     k = positive("k", args.k, "-")
     if scenario.bogie is not None:
         from ._bogie import run_analyze  # imported here: _bogie imports this module
