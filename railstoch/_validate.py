@@ -128,11 +128,13 @@ def instance(name, value, kind, description):
     return value
 
 
-def real_array(name, value, unit, *, min_size=1):
+def real_array(name, value, unit, *, min_size=1, keep_shape=False):
     """``value`` as a 1-D float array of finite numbers, or a one-line error naming ``name``.
 
     Text, mappings, objects and integers beyond the float range are refused here, not by
-    a ``TypeError`` or ``OverflowError`` from NumPy.
+    a ``TypeError`` or ``OverflowError`` from NumPy. With ``keep_shape`` the array keeps
+    the shape of ``value`` (a number stays 0-d, for broadcasting), ``min_size`` does not
+    apply, a bool is refused too, and the messages say "numbers" and "finite".
 
     Examples
     --------
@@ -142,14 +144,29 @@ def real_array(name, value, unit, *, min_size=1):
     Traceback (most recent call last):
     ...
     railstoch.ParameterError: `height` must be a 1-D array of at least 1 finite number [m], got 'x'
+    >>> real_array("speed", [[10.0], [20.0]], "m/s", keep_shape=True).shape
+    (2, 1)
+    >>> real_array("speed", [10.0, float("inf")], "m/s", keep_shape=True)
+    Traceback (most recent call last):
+    ...
+    railstoch.ParameterError: `speed` must be finite [m/s], got inf
     """
-    need = f"a 1-D array of at least {min_size} finite number{'s' if min_size != 1 else ''} [{unit}]"
-    if isinstance(value, (str, bytes, dict)) or value is None:
+    if keep_shape:
+        need = f"numbers [{unit}]"
+        refused = (str, bytes, dict, bool)
+    else:
+        need = f"a 1-D array of at least {min_size} finite number{'s' if min_size != 1 else ''} [{unit}]"
+        refused = (str, bytes, dict)
+    if isinstance(value, refused) or value is None:
         raise ParameterError(f"`{name}` must be {need}, got {shown(value)}")
     try:
         array = np.asarray(value, dtype=float)
     except (TypeError, ValueError, OverflowError):
         raise ParameterError(f"`{name}` must be {need}, got {shown(value)}") from None
+    if keep_shape:
+        if not np.all(np.isfinite(array)):
+            raise ParameterError(f"`{name}` must be finite [{unit}], got {shown(array[~np.isfinite(array)].ravel()[0])}")
+        return array
     if array.ndim == 0:
         array = array.reshape(1)
     if array.ndim != 1 or array.size < min_size:

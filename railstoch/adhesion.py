@@ -62,7 +62,7 @@ import dataclasses
 import numpy as np
 
 from ._errors import ParameterError
-from ._validate import shown
+from ._validate import real_array, shown
 
 __all__ = [
     "ADHESION_LAWS",
@@ -160,21 +160,8 @@ def speed_dependent(adhesion):
     return law_name(adhesion) != "constant" or getattr(adhesion, "relaxation_length", None) is not None
 
 
-def _numbers(name, value, unit):
-    """``value`` as a float array, or a one-line ParameterError naming the quantity and its unit."""
-    if isinstance(value, (str, bytes, bool)) or value is None:
-        raise ParameterError(f"`{name}` must be numbers [{unit}], got {shown(value)}")
-    try:
-        array = np.asarray(value, dtype=float)
-    except (TypeError, ValueError, OverflowError):
-        raise ParameterError(f"`{name}` must be numbers [{unit}], got {shown(value)}") from None
-    if not np.all(np.isfinite(array)):
-        raise ParameterError(f"`{name}` must be finite [{unit}], got {shown(array[~np.isfinite(array)].ravel()[0])}")
-    return array
-
-
 def _speed(speed):
-    v = _numbers("speed", speed, "m/s")
+    v = real_array("speed", speed, "m/s", keep_shape=True)
     if not np.all(v > 0):
         raise ParameterError(f"`speed` must be > 0 [m/s], got {shown(v[~(v > 0)].ravel()[0])}")
     return v
@@ -266,8 +253,8 @@ def creep_force(adhesion, slip_velocity, normal_load, speed):
     """
     adhesion = _adhesion(adhesion)
     v = _speed(speed)
-    w = _numbers("slip_velocity", slip_velocity, "m/s")
-    t = _numbers("normal_load", normal_load, "N")
+    w = real_array("slip_velocity", slip_velocity, "m/s", keep_shape=True)
+    t = real_array("normal_load", normal_load, "N", keep_shape=True)
     try:
         np.broadcast_shapes(w.shape, t.shape, v.shape)
     except ValueError:
@@ -310,7 +297,7 @@ def adhesion_optimum(adhesion, normal_load, speed):
     """
     adhesion = _adhesion(adhesion)
     v = _speed(speed)
-    t = _numbers("normal_load", normal_load, "N")
+    t = real_array("normal_load", normal_load, "N", keep_shape=True)
     try:
         shape = np.broadcast_shapes(v.shape, t.shape)
     except ValueError:

@@ -277,6 +277,24 @@ def test_study_engine_varies_the_relaxation_length():
         rs.evaluate(sc, {"speed": [10.0], "adhesion.relaxation_length": [0.01]})
 
 
+@pytest.mark.parametrize("value, message", [
+    ("x", r"`normal_load` must be numbers \[N\], got 'x'"),
+    (True, r"`normal_load` must be numbers \[N\], got True"),  # a bool is no load
+    ({}, r"`normal_load` must be numbers \[N\], got \{\}"),
+    ([1e5, math.nan], r"`normal_load` must be finite \[N\], got nan"),
+    (10**400, r"`normal_load` must be finite \[N\]|`normal_load` must be numbers \[N\]"),
+])
+def test_the_laws_take_their_arrays_through_the_one_shared_check(value, message):
+    # The laws' arguments are checked by the shared real_array, keeping their shape (broadcasting).
+    with pytest.raises(rs.ParameterError, match=message):
+        laws.creep_force(law(), 0.075, value, 20.0)
+    from railstoch._validate import real_array
+
+    with pytest.raises(rs.ParameterError, match=message):
+        real_array("normal_load", value, "N", keep_shape=True)
+    assert laws.creep_force(law(), [[0.075], [0.15]], [1e5, 2e5], 20.0).shape == (2, 2)
+
+
 # -- scenario files and the command line ---------------------------------------------------------
 
 
