@@ -40,9 +40,11 @@ from __future__ import annotations
 
 import dataclasses
 
+import control as ct
 import numpy as np
 import scipy.linalg
 
+from . import _batched
 from ._errors import AccuracyError, ParameterError, SignalError, StabilityError
 from ._validate import numerical_guard, scenario_argument
 from .covariance import STABILITY_RTOL, covariance, output_index
@@ -50,7 +52,7 @@ from .parameters import check_speed
 from .bogie import Bogie, bogie_delays, bogie_model_matrices, bogie_system
 from .adhesion import speed_dependent
 from .drive import drive_matrices
-from .mechanics import state_matrices
+from .mechanics import MATRICES, BlockModel, state_matrices
 
 __all__ = ["BogieCovariances", "bogie_covariances"]
 
@@ -173,6 +175,49 @@ def parameter_values(scenario, bogie, sets=None):
     return out, count
 
 
+def block_values(block, values, count, sets, scenario):
+    """``{parameter: array (K,)}`` of a user's drive block for K parameter sets: a parameter given
+    by a number is the study field ``"drive.<name>"`` (its default where ``sets`` has none), one
+    that follows a field takes that field's values, one that follows ``"speed"`` the speed of
+    each set (``sets["speed"]``; the scenario's first speed without sets)."""
+    sets = {} if sets is None else sets
+    out = {}
+    for key, default in block.parameters.items():
+        if default == "speed":
+            speed = sets.get("speed")
+            out[key] = (np.asarray(speed, float) if speed is not None
+                        else np.full(count, float(scenario.speeds[0])))
+        elif isinstance(default, str):
+            if default not in values:
+                valid = ", ".join(name for name in values if not name.startswith("drive."))
+                raise ParameterError(f"parameter `{key}` of block {block.name!r} follows {default!r}, which is no "
+                                     f"study field of this bogie scenario; valid fields: speed, {valid}")
+            out[key] = values[default]
+        else:
+            field = f"drive.{key}"
+            out[key] = np.asarray(sets[field], float) if field in sets else np.full(count, float(default))
+    return out
+
+
+def _checked_drive(block, arrays, values):
+    """``arrays`` (the user's drive block for K parameter sets), refused in one line where no route could
+    take it: a non-finite matrix entry, or a mass matrix that cannot be inverted."""
+    entries = np.concatenate([getattr(arrays, key).reshape(len(arrays.mass), -1) for key in MATRICES],
+                             axis=1)
+    bad = ~np.all(np.isfinite(entries), axis=1)
+    what = "has a non-finite matrix entry"
+    if not bad.any():
+        sv = np.linalg.svd(arrays.mass, compute_uv=False)
+        bad = ~(sv[:, -1] > sv[:, 0] * arrays.mass.shape[-1] * _EPS)
+        what = ("has a singular mass matrix (every coordinate needs its inertia; first-order dynamics "
+                "take mass τ, damping 1)")
+    if bad.any():
+        k = int(np.argmax(bad))
+        case = ", ".join(f"{key} = {np.broadcast_to(v, bad.shape)[k]:g}" for key, v in values.items())
+        raise ParameterError(f"block {block.name!r} {what} at {case}")
+    return arrays
+
+
 class BogieMatrices:
     """The bogie's A, B, C, D with a leading case axis, built from the speed-independent blocks.
 
@@ -201,13 +246,28 @@ class BogieMatrices:
             ddata = drive_matrices(*(values[key] for key in DRIVE_KEYS))
             ad, bd, cd, dd, _ = state_matrices(ddata)
             self.drive_outputs = list(ddata["outputs"])
-        else:
+            self.drive_units = dict(zip(ddata["outputs"], ddata["units"]))
+        elif isinstance(drive, BlockModel):
+            if "M" not in drive.outputs or drive.inputs != ("T",):
+                raise SignalError(f"the drive block {drive.name!r} must have the single input 'T' [N] and the "
+                                  f"output 'M' [N m]")
+            self.drive_values = block_values(drive, values, count, sets, scenario)
+            block = _checked_drive(drive, _batched._block(drive.matrices(self.drive_values), count),
+                                   self.drive_values)
+            ad, bd, cd, dd, _ = state_matrices(block.matrices())
+            self.drive_outputs = list(drive.outputs)
+            self.drive_units = dict(zip(drive.outputs, drive.output_units))
+        elif isinstance(drive, ct.StateSpace):
             if "M" not in drive.output_labels or drive.input_labels != ["T"]:
                 raise SignalError(f"the drive model {drive.name!r} must have the single input 'T' [N] and the "
                                   f"output 'M' [N m]")
             ad, bd, cd, dd = (np.broadcast_to(np.asarray(m, float), (count, *np.shape(m)))
                               for m in (drive.A, drive.B, drive.C, drive.D))
             self.drive_outputs = list(drive.output_labels)
+            self.drive_units = {}
+        else:
+            raise SignalError(f"the drive of a bogie must be a railstoch.BlockModel or a control.StateSpace (input "
+                              f"'T', output 'M'), got {type(drive).__name__}")
         self.drive = drive
         filt = scenario.irregularity.shaping_filter(1.0)
         per = [label[:-2] for label in self.vert_inputs[:len(self.vert_inputs) // n]]  # u, du, ddu
@@ -225,6 +285,12 @@ class BogieMatrices:
         self.n = n * nf + nv + n * nd
         self.p = len(per)
         self.t_rows = [self.vert_outputs.index(f"T_{i + 1}") for i in range(n)]
+
+    def drive_system(self, k):
+        """The drive of parameter set ``k`` as a ``StateSpace`` for the exact route (``None``: the built-in)."""
+        if isinstance(self.drive, BlockModel):
+            return self.drive.statespace(**{key: float(v[k]) for key, v in self.drive_values.items()})
+        return self.drive
 
     def _slices(self):
         n = self.bogie.wheelsets
@@ -553,7 +619,8 @@ def case_covariances(mats, speeds, outputs, case_model, *, sets=None, guard_rtol
         scenario, bogie = case_model(int(sets[s]))
         try:
             with numerical_guard(f"the bogie model at {v:g} [m/s] by the exact route"):
-                res = covariance(bogie_system(scenario, bogie, v, drive=mats.drive, outputs=list(outputs)),
+                res = covariance(bogie_system(scenario, bogie, v, drive=mats.drive_system(int(sets[s])),
+                                              outputs=list(outputs)),
                                  delays=bogie_delays(bogie, v))
         except AccuracyError:
             if not ok[s]:

@@ -30,13 +30,14 @@ import numpy as np
 from ._batched_bogie import BogieMatrices, case_covariances
 from ._errors import ParameterError, SignalError
 from .bogie import bogie_matrices
+from .mechanics import BlockModel
 from ._study_fields import case_scenario, study_fields
 from ._study_result import StudyResult
 from ._validate import numerical_guard
-from .loads import UNLOADING_SIGMAS
+from .loads import UNLOADING_SIGMAS, level
 from .quantities import OUTPUT_UNITS
 
-__all__ = ["BogieEngine"]
+__all__ = ["BogieEngine", "evaluate_chunk"]
 
 #: Cases per batched evaluation [-]: about a dozen (S, n, n) complex arrays are live at once
 #: (n ≈ 20–40 states), so 1024 cases keep them to some tens of MB.
@@ -58,15 +59,19 @@ class BogieEngine:
         if vertical is not None:
             raise ParameterError(f"scenario {scenario.source} has a [bogie] section, whose vertical model is the "
                                  "bogie's: give no `vertical` block")
-        if drive is not None and not isinstance(drive, ct.StateSpace):
-            raise SignalError("the drive of a bogie study must be a fixed control.StateSpace (input 'T', output "
-                              f"'M') used for every wheelset, got {type(drive).__name__}")
+        if drive is not None and not isinstance(drive, (BlockModel, ct.StateSpace)):
+            raise SignalError("the drive of a bogie study must be a railstoch.BlockModel or a fixed control.StateSpace "
+                              f"(input 'T', output 'M') used for every wheelset, got {type(drive).__name__}")
         self.drive = drive
+        # A user's drive that follows the speed is one model per (parameter set, speed).
+        self.follows_speed = isinstance(drive, BlockModel) and "speed" in drive.links().values()
+        self.block_fields = set(drive.fields("drive")) if isinstance(drive, BlockModel) else set()
         probe = BogieMatrices(scenario, self.bogie, drive)
         n = self.n = self.bogie.wheelsets
         per_wheelset = set(probe.drive_outputs) | {name[:-2] for name in probe.vert_outputs if name.endswith("_1")}
         per_wheelset |= {label for label in probe.filter_labels}
         units = dict(zip(probe.vert_outputs, _vertical_units(scenario, self.bogie)))
+        units.update({f"{name}_{i + 1}": unit for name, unit in probe.drive_units.items() for i in range(n)})
         self.columns = []  # (column, signal, unit, derivative)
         for derivative, names in ((False, ("M",) + tuple(outputs)), (True, tuple(derivative_outputs))):
             for name in dict.fromkeys(names):
@@ -80,19 +85,23 @@ class BogieEngine:
         self.signals = list(dict.fromkeys(signal for _, signal, _, _ in self.columns))
         probe.build(np.array([1.0]), self.signals)  # an unknown output: the SignalError naming the valid ones
         self.outputs = tuple(dict.fromkeys(("M",) + tuple(outputs)))
-        self.fields = study_fields(scenario)
+        self.fields = study_fields(scenario, drive=drive)
 
     def _case_model(self, names, values):
         """``k`` → (scenario, bogie) of parameter set ``k`` (``values`` (K, len(names)))."""
+        # the scenario's and the bogie's own fields (a parameter of the user's drive is not one of them)
+        own = [j for j, name in enumerate(names) if name != "speed" and name not in self.block_fields]
+
         def model(k):
-            sc = case_scenario(self.scenario, dict(zip(names, values[k]))) if names else self.scenario
+            case = {names[j]: values[k, j] for j in own}
+            sc = case_scenario(self.scenario, case) if case else self.scenario
             return sc, sc.bogie
         return model
 
     def covariances(self, arrays):
         """The :class:`~railstoch._batched_bogie.CaseCovariances` of the cases ``arrays``."""
         speeds = np.asarray(arrays["speed"], float)
-        names = [name for name in arrays if name != "speed"]
+        names = [name for name in arrays if name != "speed" or self.follows_speed]
         if names:
             table = np.stack([np.asarray(arrays[name], float) for name in names], axis=1)
             values, inverse = np.unique(table, axis=0, return_inverse=True)
@@ -169,6 +178,15 @@ class BogieEngine:
         columns["error_estimate"] = np.where((route == "batched") & stable, error, np.nan)
         units["error_estimate"] = "-"
         return StudyResult(columns, units)
+
+
+def evaluate_chunk(grid, start, stop, *, outputs=("M",), k=3.0, derivative_outputs=(), margins=True):
+    """The bogie study of the cases ``start`` … ``stop - 1`` of a bogie scenario's
+    :class:`~railstoch.CaseGrid` (a Dask task of :func:`railstoch.sweep`): the figures of the
+    same chunk of the local sweep."""
+    engine = BogieEngine(grid.scenario, tuple(dict.fromkeys(("M",) + tuple(outputs))), tuple(derivative_outputs),
+                         vertical=grid.vertical, drive=grid.drive)
+    return engine.evaluate(grid.cases(start, stop), level(k), margins)
 
 
 def _field(scenario, name):

@@ -21,6 +21,7 @@ from ._errors import ParameterError
 from ._output import ProgressBar
 from .loads import level
 from ._study_engine import evaluate_chunk
+from ._bogie_study import evaluate_chunk as evaluate_bogie_chunk
 from ._study_grid import CaseGrid
 from ._study_result import StudyResult
 
@@ -130,6 +131,7 @@ def sweep_distributed(grid, *, outputs=("M",), k=3.0, chunk_size=100_000, schedu
         [grid_future] = client.scatter([grid], broadcast=True, hash=False)
         outputs = tuple(outputs)
         run_id = uuid.uuid4().hex
+        task = evaluate_chunk if getattr(grid.scenario, "bogie", None) is None else evaluate_bogie_chunk
         pending = distributed.as_completed()
         index_of = {}
         ready = {}
@@ -137,7 +139,7 @@ def sweep_distributed(grid, *, outputs=("M",), k=3.0, chunk_size=100_000, schedu
         while next_emit < len(chunks):
             while next_submit < len(chunks) and next_submit < next_emit + max_in_flight:
                 start, stop = chunks[next_submit]
-                future = client.submit(evaluate_chunk, grid_future, start, stop, outputs=outputs, k=k,
+                future = client.submit(task, grid_future, start, stop, outputs=outputs, k=k,
                                        pure=False, key=f"railstoch-chunk-{run_id}-{next_submit}")
                 index_of[future.key] = next_submit
                 pending.add(future)

@@ -210,7 +210,7 @@ def sweep(scenario, speeds=None, vary=None, *, outputs=("M",), k=3.0, chunk_size
         ``None`` runs in this process; otherwise the chunks run on Dask
         (:func:`railstoch.distributed.sweep_distributed`): ``"local"`` starts an
         embedded ``LocalCluster``, a string is a scheduler address, or a ``Client``.
-        A bogie scenario runs in this process only.
+        A bogie scenario's chunks run on the bogie's route there, as in this process.
     sink : callable, optional
         Called with each chunk's :class:`StudyResult`, in order; nothing is kept and
         ``None`` is returned (for studies too large to hold in memory).
@@ -265,8 +265,6 @@ def sweep(scenario, speeds=None, vary=None, *, outputs=("M",), k=3.0, chunk_size
             "narrow the ranges, or raise `max_cases` if you mean it"
         )
     _warn(study_warnings(scenario, dict(grid.axes)))
-    if scheduler is not None and scenario.bogie is not None:
-        raise ParameterError("`scheduler`: a bogie sweep runs in this process (give scheduler=None)")
     if scheduler is not None:
         return sweep_distributed(grid, outputs=outputs, k=k, chunk_size=chunk_size, scheduler=scheduler,
                                  progress=progress, sink=sink)
