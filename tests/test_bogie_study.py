@@ -149,8 +149,6 @@ def test_a_wheelset_scenario_has_no_bogie_fields(default):
 
 def test_what_a_bogie_study_does_not_take(default):
     sc = bogie_scenario(default)
-    with pytest.raises(rs.ParameterError, match=r"a bogie sweep runs in this process"):
-        rs.sweep(sc, [20.0], scheduler="local")
     vertical = rs.vertical_model(default.vehicle, default.track)
     with pytest.raises(rs.ParameterError, match=r"give no `vertical` block"):
         rs.evaluate(sc, {"speed": 20.0}, vertical=vertical)

@@ -14,9 +14,9 @@ from matplotlib.figure import Figure
 from .._bogie_analysis import analyze_bogie
 from .._bogie_report import write_bogie_report
 from .._bogie_simulation import bogie_realisation, bogie_step, sigma_tolerance
-from .._errors import ParameterError
+from .._errors import ParameterError, RailstochError
 from .._output import check_output_directory, staged_directory, write_stdout
-from .._validate import count, numerical_guard, positive
+from .._validate import count, numerical_guard, positive, shown
 from ..analysis import result_warnings
 from ..bogie import BOGIE_FIELDS as bogie_fields
 from ..bogie import bogie_delays, bogie_system
@@ -132,8 +132,6 @@ def run_sweep(args, scenario, speeds):
     vary = _parse_bogie_vary(args.vary, scenario)
     limit = count("max-cases", args.max_cases, unit="cases")
     count("chunk-size", args.chunk_size, unit="cases")
-    if args.scheduler is not None:
-        raise ParameterError("--scheduler: a bogie sweep runs in this process (one batched solve per chunk)")
     # σ_T always: it gives the unloading_ratio column 3σ_T/T0.
     outputs = tuple(dict.fromkeys(["M"] + [o.strip() for o in args.outputs.split(",") if o.strip()] + ["T"]))
     grid = make_grid(scenario, speeds, vary)
@@ -155,9 +153,18 @@ def run_sweep(args, scenario, speeds):
                 for name, parts in collected.items():
                     parts.append(part[name])
 
-            with quiet(messages):
-                sweep(scenario, grid.axes[-1][1], dict(grid.axes[:-1]), outputs=outputs, k=args.k,
-                      chunk_size=args.chunk_size, progress=None, sink=sink, max_cases=limit)
+            try:
+                with quiet(messages):
+                    sweep(scenario, grid.axes[-1][1], dict(grid.axes[:-1]), outputs=outputs, k=args.k,
+                          chunk_size=args.chunk_size, progress=None, scheduler=args.scheduler, sink=sink,
+                          max_cases=limit)
+            except RailstochError:
+                raise
+            except (OSError, TimeoutError, ValueError, MemoryError) as exc:  # e.g. a port that is no scheduler's
+                if args.scheduler is None:
+                    raise
+                raise ParameterError(f"--scheduler {shown(args.scheduler)}: cannot use the Dask scheduler "
+                                     f"({type(exc).__name__}: {exc})") from None
         data = {name: np.concatenate(parts) for name, parts in collected.items()}
         combos = total // len(speeds)
         axes = grid.axes[:-1]
