@@ -25,6 +25,15 @@ and :func:`railstoch.covariance` with the case's delays) timed on 40 of the case
 the largest relative difference of σ on those cases is printed beside it.
 
     python benchmarks/bench_bogie.py --study     # the study part only
+
+**A user's drive.** The same sweep with a user's geared drive (:class:`railstoch.BlockModel`, three
+inertias, five states per wheelset) on every wheelset: 10 gear-stage stiffnesses × 10 motor slopes
+(100 parameter sets of the block) × 100 speeds, rigid contact, outputs σ_M and the motor-side torque
+of both wheelsets, against the per-case exact route with the case's own block
+(:meth:`railstoch.BlockModel.statespace`, :func:`railstoch.bogie_system`, :func:`railstoch.covariance`)
+on 40 of the cases.
+
+    python benchmarks/bench_bogie.py --block     # the user's-drive part only
 """
 
 from __future__ import annotations
@@ -43,6 +52,7 @@ import warnings  # noqa: E402
 import numpy as np  # noqa: E402
 
 import railstoch as rs  # noqa: E402
+from railstoch.mechanics import stack_matrix  # noqa: E402
 
 from _timing import best_of  # noqa: E402
 
@@ -116,9 +126,69 @@ def study_benchmark():
     print(f"{'':>22} routes of the sweep's cases: {routes}")
 
 
+def geared_drive(th_m, th_g, thk, s1, k1, s2, k2, gamma, mu0, t0, beta, r):
+    """A drive with a gear stage between motor and wheelset (tests/test_user_blocks.py): twists
+    motor–gear θ1 and gear–wheelset θ2, the wheelset angle cyclic; outputs M = s2 θ2, M_motor = s1 θ1."""
+    o = 0.0
+    m = stack_matrix
+    return dict(
+        coordinates=("twist_1", "twist_2", "phi_k"), velocities=("dtwist_1", "dtwist_2", "omega_k"),
+        inputs=("T",), outputs=("M", "M_motor"), units=("N m", "N m"),
+        mass=m([[th_m, th_m, th_m], [o, th_g, th_g], [o, o, thk]]),
+        damping=m([[k1 - gamma, -gamma, -gamma], [-k1, k2, o], [o, -k2, t0 * beta * r**2]]),
+        stiffness=m([[s1, o, o], [-s1, s2, o], [o, -s2, o]]),
+        input_matrix=m([[o], [o], [-mu0 * r]]),
+        cq=m([[o, s2, o], [s1, o, o]]), cv=m([[o, o, o], [o, o, o]]), ca=m([[o, o, o], [o, o, o]]),
+        feedthrough=m([[o], [o]]))
+
+
+GEARED = rs.BlockModel(geared_drive, {
+    "th_m": 300.0, "th_g": 120.0, "thk": 250.0, "s1": 4e6, "k1": 400.0, "s2": 2e6, "k2": 300.0, "gamma": -2000.0,
+    "mu0": "adhesion.adhesion_coefficient", "t0": "adhesion.static_wheel_load", "beta": "adhesion.creep_slope",
+    "r": "vehicle.wheel_radius"}, units={"s2": "N m/rad", "gamma": "N m s/rad"}, name="geared")
+
+
+def block_benchmark():
+    """Cases/s of a bogie sweep with a user's drive block against the per-case exact route with the case's block."""
+    clock = time.thread_time
+    sc = rs.default_scenario().replace(bogie=BO)
+    speeds = np.linspace(2.0, 100.0, 100)
+    vary = {"drive.s2": np.geomspace(1e6, 8e6, 10), "drive.gamma": np.linspace(-6000.0, -500.0, 10)}
+    outputs = ["M_1", "M_2", "M_motor_1", "M_motor_2"]
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        rs.sweep(sc, speeds[:5], {k: v[:2] for k, v in vary.items()}, outputs=("M", "M_motor"), drive=GEARED)
+        t_fast, res = best_of(lambda: rs.sweep(sc, speeds, vary, outputs=("M", "M_motor"), drive=GEARED), 3, clock)
+    count = len(res)
+    subset = np.linspace(0, count - 1, 40).astype(int)
+
+    def per_case():
+        out = []
+        for row in subset:
+            drive = GEARED.statespace(sc, **{name.split(".", 1)[1]: float(res[name][row]) for name in vary})
+            v = float(res["speed"][row])
+            cov = rs.covariance(rs.bogie_system(sc, BO, v, drive=drive, outputs=outputs), delays=rs.bogie_delays(BO, v))
+            out.append([cov.std(name) for name in outputs])
+        return np.array(out)
+
+    t_exact, exact = best_of(per_case, 1, clock)
+    sigma = np.array([res[f"sigma_{name}"][subset] for name in outputs]).T
+    fast_rate, exact_rate = count / t_fast, subset.size / t_exact
+    routes = {route: int(np.count_nonzero(res["route"] == route)) for route in ("batched", "lyapunov")}
+    print(f"\nbogie sweep with a user's geared drive (5 states per wheelset), rigid contact: {count} cases "
+          f"(10 gear stiffnesses x 10 motor slopes x {speeds.size} speeds), outputs {', '.join(outputs)}")
+    print(f"{'route':>22} {'cases/s':>10} {'ratio':>8} {'max|Δσ|/σ':>10}")
+    print(f"{'sweep (batched)':>22} {fast_rate:10.0f} {fast_rate / exact_rate:7.0f}x {np.max(np.abs(sigma / exact - 1)):10.1e}")
+    print(f"{'per-case exact':>22} {exact_rate:10.0f} {1:7.0f}x")
+    print(f"{'':>22} routes of the sweep's cases: {routes}")
+
+
 def main():
     if "--study" in sys.argv[1:]:
         study_benchmark()
+        return
+    if "--block" in sys.argv[1:]:
+        block_benchmark()
         return
     clock = time.thread_time
     base = rs.default_scenario()
@@ -144,6 +214,7 @@ def main():
             print(f"{'':>8} quadrature, {note}")
         QUAD_NOTES.clear()
     study_benchmark()
+    block_benchmark()
 
 
 if __name__ == "__main__":

@@ -226,6 +226,10 @@ class BogieMatrices:
     one parameter set of ``scenario`` and ``bogie``. The vertical model and the drive of every
     set come from their model functions (:func:`railstoch.bogie.bogie_model_matrices`,
     :func:`railstoch.drive.drive_matrices`) through :func:`railstoch.mechanics.state_matrices`.
+    ``drive`` is ``None`` (the built-in drive), a fixed :class:`control.StateSpace`, or a user's
+    :class:`~railstoch.BlockModel` whose matrices function is called once with the arrays (K,)
+    of its parameters (:func:`block_values`); :meth:`drive_system` gives the drive of one set
+    for the exact route.
     """
 
     def __init__(self, scenario, bogie, drive=None, sets=None):
@@ -506,8 +510,10 @@ def bogie_covariances(scenario, speeds, bogie=None, *, outputs=None, drive=None,
     outputs : sequence of str, optional
         As :func:`~railstoch.bogie_system`; ``T_i``, ``M_i``, ``F_k_i``, ``z_f`` and
         ``phi`` by default.
-    drive : control.StateSpace, optional
-        A user's drive model (input ``T``, output ``M``) for every wheelset.
+    drive : control.StateSpace or BlockModel, optional
+        A user's drive model (input ``T``, output ``M``) for every wheelset: fixed, or a
+        :class:`~railstoch.BlockModel` at its defaults and the scenario's fields it follows
+        (at each speed, for a parameter that follows ``"speed"``).
     guard_rtol : float
         Largest estimated relative error of a variance accepted from the batched route [-].
 
@@ -532,11 +538,15 @@ def bogie_covariances(scenario, speeds, bogie=None, *, outputs=None, drive=None,
     if not isinstance(bogie, Bogie):
         raise SignalError(f"`bogie` must be a railstoch Bogie, got {type(bogie).__name__}")
     speeds = np.array([check_speed("speed", v) for v in np.atleast_1d(np.asarray(speeds, float))])
-    mats = BogieMatrices(scenario, bogie, drive)
+    if isinstance(drive, BlockModel) and "speed" in drive.links().values():
+        # a drive that follows the speed: one parameter set per speed
+        mats, sets = BogieMatrices(scenario, bogie, drive, {"speed": speeds}), np.arange(speeds.size)
+    else:
+        mats, sets = BogieMatrices(scenario, bogie, drive), None
     outputs = tuple(default_outputs(bogie, mats.drive_outputs) if outputs is None else outputs)
     if not outputs:
         raise SignalError("no outputs requested")
-    res = case_covariances(mats, speeds, outputs, lambda k: (scenario, bogie), guard_rtol=guard_rtol)
+    res = case_covariances(mats, speeds, outputs, lambda k: (scenario, bogie), sets=sets, guard_rtol=guard_rtol)
     return BogieCovariances(speeds, outputs, res.cov, res.dvar, res.estimate, res.exact, res.inaccurate)
 
 

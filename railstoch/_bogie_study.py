@@ -9,7 +9,11 @@ axis, and the exact-delay covariance of all cases is one batched eigenbasis eval
 (:func:`railstoch._batched_bogie.case_covariances`). A case its accuracy guard refuses is
 solved by the per-case exact route, :func:`~railstoch.bogie_system` and
 :func:`~railstoch.covariance` with :func:`~railstoch.bogie_delays`: its ``route`` is
-``"lyapunov"``, the others' ``"batched"``.
+``"lyapunov"``, the others' ``"batched"``. A user's drive (a :class:`~railstoch.BlockModel`)
+is every wheelset's: its matrices function is called once per batch with the arrays of the
+parameter sets (one set per speed too where a parameter follows the speed), and the exact
+route takes the block of the case's own set. :func:`evaluate_chunk` is the task of a sweep on
+Dask.
 
 Columns: the case fields, ``sigma_M`` [N m] (the most loaded wheelset's, the largest
 σ of ``M_1 … M_N``), ``sigma_<y>_<i>`` of each requested output per wheelset (``M``,
@@ -49,8 +53,11 @@ class BogieEngine:
 
     ``outputs`` and ``derivative_outputs`` name signals of one wheelset (``"M"``, ``"T"``,
     ``"F_k"``: one column per wheelset) or of the bogie (``"z_f"``, ``"phi"``, ``"M_2"``).
-    ``drive`` is ``None`` (the built-in drive) or a fixed :class:`control.StateSpace` used for
-    every wheelset.
+    ``drive`` is ``None`` (the built-in drive), a user's :class:`~railstoch.BlockModel` (its
+    parameters the fields ``"drive.<name>"``, batched over the parameter sets like the built-in
+    drive) or a fixed :class:`control.StateSpace`, used for every wheelset. A ``vertical`` block
+    is refused: the vertical model of a bogie is its own (frame and wheelsets coupled through
+    the secondary suspension), which a single wheelset's block does not define.
     """
 
     def __init__(self, scenario, outputs, derivative_outputs=(), *, vertical=None, drive=None):

@@ -110,7 +110,9 @@ def evaluate(scenario, cases, *, outputs=("M",), k=3.0, derivative_outputs=(), m
         track filter) and the drive must produce ``M`` [N m]. Any number of
         coordinates (states); cases the fast route cannot serve are solved per case by
         :func:`railstoch.covariance` on :func:`railstoch.track_vehicle_system` with the
-        case's block (``route`` is ``"lyapunov"``).
+        case's block (``route`` is ``"lyapunov"``). For a bogie scenario the drive block is
+        every wheelset's (its cases solved per case by :func:`railstoch.bogie_system`), and
+        a ``vertical`` block is refused: the bogie's vertical model is its own.
 
     Returns
     -------

@@ -109,6 +109,10 @@ def test_a_drive_block_that_follows_the_speed_is_one_model_per_speed(default):
         case = {"drive.s_c": float(res["drive.s_c"][row]), "speed": float(res["speed"][row])}
         ref = exact_sigma(sc, block, case, ["M_1", "M_2"], speed_parameter="v")
         assert res["sigma_M_2"][row] == pytest.approx(ref["M_2"], rel=SIGMA_RTOL)
+    # bogie_covariances takes the same block, one model per speed: the same route on the same sets
+    one = rs.bogie_covariances(sc, [5.0, 25.0, 60.0], outputs=["M_2"], drive=block)
+    np.testing.assert_allclose(one.std("M_2"), rs.evaluate(sc, {"speed": [5.0, 25.0, 60.0]}, drive=block)["sigma_M_2"],
+                               rtol=1e-13)  # one batched evaluation each, of the same three sets: rounding only
     # β at the case's speed, not at one speed for all: the constant-β drive gives other figures
     fixed = rs.sweep(sc, [60.0], {"drive.shaft_stiffness": [2e6]})
     assert abs(res["sigma_M_2"][2] / fixed["sigma_M_2"][0] - 1) > 100 * SIGMA_RTOL
