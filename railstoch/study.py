@@ -268,6 +268,9 @@ def sweep(scenario, speeds=None, vary=None, *, outputs=("M",), k=3.0, chunk_size
         )
     _warn(study_warnings(scenario, dict(grid.axes)))
     if scheduler is not None:
+        if scenario.bogie is not None:  # a bad output or block is refused here, before any task is sent
+            _engine(scenario, tuple(dict.fromkeys(("M",) + tuple(names_argument("outputs", outputs)))), (),
+                    vertical=vertical, drive=drive)
         return sweep_distributed(grid, outputs=outputs, k=k, chunk_size=chunk_size, scheduler=scheduler,
                                  progress=progress, sink=sink)
     engine = _engine(scenario, tuple(dict.fromkeys(("M",) + tuple(names_argument("outputs", outputs)))), (),

@@ -51,3 +51,16 @@ def test_bogie_chunks_reach_the_sink_in_grid_order(default, client):
     combined = rs.StudyResult.concatenate(seen)
     np.testing.assert_array_equal(combined["bogie.frame_mass"], grid.cases(0, len(grid))["bogie.frame_mass"])
     assert "sigma_M_2" in combined.columns  # the bogie's route, not the single wheelset's
+
+
+def test_a_bad_bogie_sweep_is_refused_before_any_task_is_sent(default, client, monkeypatch):
+    sc = bogie_scenario(default)
+
+    def no_tasks(*args, **kwargs):
+        raise AssertionError("the sweep reached the cluster")
+
+    monkeypatch.setattr(study, "sweep_distributed", no_tasks)
+    with pytest.raises(rs.SignalError, match=r"the bogie has no output 'X_1'"):
+        rs.sweep(sc, SPEEDS, outputs=("X_1",), scheduler=client)
+    with pytest.raises(rs.ParameterError, match=r"whose vertical model is the bogie's: give no `vertical` block"):
+        rs.sweep(sc, SPEEDS, vertical=rs.vertical_model(default.vehicle, default.track), scheduler=client)
