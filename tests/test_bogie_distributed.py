@@ -64,3 +64,21 @@ def test_a_bad_bogie_sweep_is_refused_before_any_task_is_sent(default, client, m
         rs.sweep(sc, SPEEDS, outputs=("X_1",), scheduler=client)
     with pytest.raises(rs.ParameterError, match=r"whose vertical model is the bogie's: give no `vertical` block"):
         rs.sweep(sc, SPEEDS, vertical=rs.vertical_model(default.vehicle, default.track), scheduler=client)
+
+
+def test_the_command_line_bogie_sweep_on_dask_writes_the_local_csv(client, capsys, tmp_path, monkeypatch):
+    # `--scheduler local` would start worker processes: the in-process cluster stands in for it.
+    from railstoch import distributed as dask_route
+    from railstoch.cli import main
+    from test_bogie_cli import scenario_file
+
+    used = []
+    monkeypatch.setattr(dask_route, "connect", lambda scheduler, **kwargs: used.append(scheduler) or (client, False))
+    path = scenario_file(tmp_path, 2)
+    argv = ["sweep", str(path), "--speeds", "10,20,40", "--vary", "bogie.wheelset_spacing=1.8,2.6", "--chunk-size", "4"]
+    assert main(argv + ["--out", str(tmp_path / "local")]) == 0
+    assert main(argv + ["--scheduler", "local", "--out", str(tmp_path / "dask")]) == 0
+    capsys.readouterr()
+    local = (tmp_path / "local" / "sweep.csv").read_text(encoding="utf-8")
+    assert (tmp_path / "dask" / "sweep.csv").read_text(encoding="utf-8") == local
+    assert "sigma_M_2 [N m]" in local.splitlines()[0] and used == ["local"]  # the chunks went to the cluster
