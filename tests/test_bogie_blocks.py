@@ -3,7 +3,9 @@ parameter sets, and each case agrees with the per-case exact route.
 
 Reference: bogie_system with the case's own drive (BlockModel.statespace of the case's parameter
 values) and covariance with the exact wheelbase delays (bogie_delays), itself checked against an
-independent Newton + Filon quadrature in test_bogie.py.
+independent Newton + Filon quadrature in test_bogie.py. Tolerance SIGMA_RTOL = 1e-8 on σ, derived
+in test_bogie_study.py: the exact route is accurate to its rtol 1e-8 on σ² (5e-9 on σ), the batched
+route to its guard, 5e-10 on σ; a user's block changes neither bound (the same routes on its matrices).
 """
 
 import dataclasses
