@@ -110,7 +110,9 @@ def evaluate(scenario, cases, *, outputs=("M",), k=3.0, derivative_outputs=(), m
         track filter) and the drive must produce ``M`` [N m]. Any number of
         coordinates (states); cases the fast route cannot serve are solved per case by
         :func:`railstoch.covariance` on :func:`railstoch.track_vehicle_system` with the
-        case's block (``route`` is ``"lyapunov"``).
+        case's block (``route`` is ``"lyapunov"``). For a bogie scenario the drive block is
+        every wheelset's (its cases solved per case by :func:`railstoch.bogie_system`), and
+        a ``vertical`` block is refused: the bogie's vertical model is its own.
 
     Returns
     -------
@@ -210,7 +212,7 @@ def sweep(scenario, speeds=None, vary=None, *, outputs=("M",), k=3.0, chunk_size
         ``None`` runs in this process; otherwise the chunks run on Dask
         (:func:`railstoch.distributed.sweep_distributed`): ``"local"`` starts an
         embedded ``LocalCluster``, a string is a scheduler address, or a ``Client``.
-        A bogie scenario runs in this process only.
+        A bogie scenario's chunks run on the bogie's route there, as in this process.
     sink : callable, optional
         Called with each chunk's :class:`StudyResult`, in order; nothing is kept and
         ``None`` is returned (for studies too large to hold in memory).
@@ -265,9 +267,10 @@ def sweep(scenario, speeds=None, vary=None, *, outputs=("M",), k=3.0, chunk_size
             "narrow the ranges, or raise `max_cases` if you mean it"
         )
     _warn(study_warnings(scenario, dict(grid.axes)))
-    if scheduler is not None and scenario.bogie is not None:
-        raise ParameterError("`scheduler`: a bogie sweep runs in this process (give scheduler=None)")
     if scheduler is not None:
+        if scenario.bogie is not None:  # a bad output or block is refused here, before any task is sent
+            _engine(scenario, tuple(dict.fromkeys(("M",) + tuple(names_argument("outputs", outputs)))), (),
+                    vertical=vertical, drive=drive)
         return sweep_distributed(grid, outputs=outputs, k=k, chunk_size=chunk_size, scheduler=scheduler,
                                  progress=progress, sink=sink)
     engine = _engine(scenario, tuple(dict.fromkeys(("M",) + tuple(names_argument("outputs", outputs)))), (),
