@@ -277,6 +277,24 @@ def test_study_engine_varies_the_relaxation_length():
         rs.evaluate(sc, {"speed": [10.0], "adhesion.relaxation_length": [0.01]})
 
 
+@pytest.mark.parametrize("value, message", [
+    ("x", r"`normal_load` must be numbers \[N\], got 'x'"),
+    (True, r"`normal_load` must be numbers \[N\], got True"),  # a bool is no load
+    ({}, r"`normal_load` must be numbers \[N\], got \{\}"),
+    ([1e5, math.nan], r"`normal_load` must be finite \[N\], got nan"),
+    (10**400, r"`normal_load` must be finite \[N\]|`normal_load` must be numbers \[N\]"),
+])
+def test_the_laws_take_their_arrays_through_the_one_shared_check(value, message):
+    # The laws' arguments are checked by the shared real_array, keeping their shape (broadcasting).
+    with pytest.raises(rs.ParameterError, match=message):
+        laws.creep_force(law(), 0.075, value, 20.0)
+    from railstoch._validate import real_array
+
+    with pytest.raises(rs.ParameterError, match=message):
+        real_array("normal_load", value, "N", keep_shape=True)
+    assert laws.creep_force(law(), [[0.075], [0.15]], [1e5, 2e5], 20.0).shape == (2, 2)
+
+
 # -- scenario files and the command line ---------------------------------------------------------
 
 
@@ -295,6 +313,65 @@ def test_scenario_file_chooses_the_law_and_its_preset(tmp_path):
     assert (a.law, a.static_friction, a.friction_decay, a.slip_reduction) == ("polach", 0.55, 0.6, 0.4)
     assert a.relaxation_length == 0.01
     assert rs.default_scenario().adhesion.law is None  # today's scenarios: the paper's law
+
+
+# -- a preset changed in a copy: its values follow, the values given stay ---------------------
+
+
+def polach(preset, **changes):
+    """A Polach law of the given preset, μ0 below both optima (wet: 0.229 at 20 m/s)."""
+    return law(law="polach", preset=preset, creep_stiffness=KX, adhesion_coefficient=0.12, **changes)
+
+
+def test_a_copy_with_another_preset_takes_that_presets_values():
+    wet = dataclasses.replace(polach("polach_dry"), preset="polach_wet")
+    for key, value in laws.ADHESION_PRESETS["polach_wet"].items():
+        assert getattr(wet, key) == value, key
+    assert wet == polach("polach_wet")  # the very Adhesion built with that preset
+    assert sigma_m(rs.default_scenario().replace(adhesion=wet), 20.0) == \
+        sigma_m(rs.default_scenario().replace(adhesion=polach("polach_wet")), 20.0)  # same numbers: same σ
+
+
+def test_values_given_explicitly_win_over_the_preset_in_a_copy():
+    given = polach("polach_dry", friction_decay=0.5)
+    wet = dataclasses.replace(given, preset="polach_wet")
+    assert wet.friction_decay == 0.5  # given: kept
+    assert (wet.static_friction, wet.adhesion_reduction) == (0.30, 0.30)  # filled: the wet preset's
+    # A value replaced in a copy is given too, and stays through a later change of preset.
+    mu_s = dataclasses.replace(polach("polach_dry"), static_friction=0.5)
+    assert dataclasses.replace(mu_s, preset="polach_wet").static_friction == 0.5
+
+
+def test_a_copy_with_another_law_drops_the_presets_values():
+    kalker = dataclasses.replace(polach("polach_dry"), law="kalker", preset=None)
+    assert kalker == law(law="kalker", creep_stiffness=KX, adhesion_coefficient=0.12)
+    with pytest.raises(rs.ParameterError, match=r"law 'polach' needs `static_friction` \[-\] \(or a `preset`"):
+        dataclasses.replace(polach("polach_dry"), preset=None)  # the values were the preset's: gone with it
+    with pytest.raises(rs.ParameterError, match=r"`preset` 'polach_dry' is a parameter set of law 'polach'"):
+        dataclasses.replace(polach("polach_dry"), law="kalker")  # the preset itself was given: it stays
+
+
+def test_scenario_replace_with_another_preset_matches_the_file_with_it(tmp_path):
+    import pickle
+    import tomllib
+
+    dry = rs.parse_scenario(tomllib.loads(POLACH_TOML))
+    wet_file = rs.parse_scenario(tomllib.loads(POLACH_TOML.replace("polach_dry", "polach_wet")
+                                               .replace("adhesion_coefficient = 0.3", "adhesion_coefficient = 0.2")))
+    wet = dry.replace(adhesion=dataclasses.replace(dry.adhesion, preset="polach_wet", adhesion_coefficient=0.2))
+    assert wet.adhesion == wet_file.adhesion
+    assert sigma_m(wet, 20.0) == sigma_m(wet_file, 20.0)  # same law, same numbers: the same σ
+    # The mark survives pickling (the study engine's worker processes), so a copy made there follows too.
+    copied = pickle.loads(pickle.dumps(dry.adhesion))
+    assert dataclasses.replace(copied, preset="polach_wet", adhesion_coefficient=0.2).static_friction == 0.30
+
+
+def test_a_study_cannot_vary_the_preset_but_its_values():
+    sc = rs.default_scenario().replace(adhesion=polach("polach_dry"))
+    with pytest.raises(rs.ParameterError, match=r"unknown study field 'adhesion.preset'"):
+        rs.sweep(sc, [20.0], vary={"adhesion.preset": ["polach_dry", "polach_wet"]})
+    res = rs.sweep(sc, [20.0], vary={"adhesion.static_friction": [0.30, 0.55]})
+    assert len(res) == 2
 
 
 @pytest.mark.parametrize("edit, message", [
@@ -354,6 +431,32 @@ def test_analyze_refuses_an_effort_beyond_the_optimum(tmp_path, capsys):
     assert main(["analyze", str(path)]) == 2
     out, err = capsys.readouterr()
     assert out == "" and len(err.strip().splitlines()) == 1 and "adhesion optimum" in err
+
+
+#: μ0 between the utilisable adhesion of the dry preset at 30 m/s (0.380) and at 20 m/s (0.404):
+#: from adhesion_optimum(POLACH_TOML's law, T0, v), which falls with the speed.
+BEYOND_AT_30 = POLACH_TOML.replace("adhesion_coefficient = 0.3", "adhesion_coefficient = 0.39")
+
+
+def test_the_optimum_is_checked_at_the_speeds_analysed(tmp_path, capsys):
+    path = tmp_path / "polach.toml"
+    path.write_text(BEYOND_AT_30, encoding="utf-8")
+    assert "0.39" in BEYOND_AT_30 and "speeds = [10.0, 20.0, 30.0, 40.0]" in BEYOND_AT_30
+    with pytest.raises(rs.ScenarioError, match=r"\[adhesion\] at `speed` 30 \[m/s\] .* beyond the adhesion optimum"):
+        rs.load_scenario(path)  # the file's own speeds
+    assert rs.load_scenario(path, speeds=(10.0, 20.0)).speeds == (10.0, 20.0)
+    with pytest.raises(rs.ScenarioError, match=r"\[adhesion\] at `speed` 40 \[m/s\] .* beyond the adhesion optimum"):
+        rs.load_scenario(path, speeds=(10.0, 40.0))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        assert main(["analyze", str(path), "--speeds", "10,20"]) == 0
+        assert capsys.readouterr().out.count("∂F/∂w") == 2
+        assert main(["analyze", str(path), str(path), "--speeds", "10,20"]) == 0  # a comparison of files too
+        capsys.readouterr()
+    for extra in ([], ["--speeds", "10,40"]):
+        assert main(["analyze", str(path), *extra]) == 2
+        out, err = capsys.readouterr()
+        assert out == "" and len(err.strip().splitlines()) == 1 and "adhesion optimum" in err
 
 
 # -- a traction controller closed around the drive ------------------------------------------------
