@@ -1094,6 +1094,8 @@ SPEEDS_KEPT = 16
 
 _speeds_lock = threading.Lock()
 
+_FLOATS = (float, np.float64)
+
 
 @functools.lru_cache(maxsize=64)
 def _checked_speed_tuple(key):
@@ -1105,7 +1107,7 @@ def _checked_speed_tuple(key):
 def _checked_speeds(speeds):
     """``speeds`` [m/s] checked, as a new float array (the check of a short tuple of floats kept)."""
     if isinstance(speeds, (list, tuple)) and 0 < len(speeds) <= SPEEDS_KEPT and all(
-            type(v) is float for v in speeds):  # (exactly float: 1 == 1.0 == True would share a key)
+            type(v) in _FLOATS for v in speeds):  # (exactly floats: 1 == 1.0 == True would share a key)
         return _checked_speed_tuple(tuple(speeds)).copy()  # (the result's own array)
     try:
         speeds = np.array([check_speed("speeds", v) for v in np.atleast_1d(np.asarray(speeds, dtype=object))])
