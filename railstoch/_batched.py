@@ -97,6 +97,34 @@ class BlockArrays:
                            coordinates=self.coordinates, velocities=self.velocities)
 
 
+#: Binary exponent budget of one block's polynomial terms [-]. Every term of Δ and N_y is a
+#: product of at most k = n + 1 matrix entries (n coordinates: n entries of P̃, or n - 1 of P̃
+#: with one of b, times one of c or d), so its magnitude lies between the smallest product of
+#: at most k of the entries (the least prefix sum of their binary logarithms in increasing
+#: order) and the largest (in decreasing order, times the number of terms). Keeping both within
+#: 2^±(1022/3) leaves the product of two blocks' polynomials, and their Laplace scaling by up to
+#: 2^±340, inside the normal range (2^-1022 … 2^1023), where every rounding is relative as the
+#: error bounds assume: a term that underflowed to a subnormal or to zero is an absolute error
+#: that neither the first-pass bound nor the perturbed evaluation sees.
+FLOAT_RANGE_EXPONENT = 1022 / 3
+
+
+def in_float_range(block):
+    """Per case of ``block`` (:class:`BlockArrays`), whether its polynomials can be formed with
+    relative roundings only (:data:`FLOAT_RANGE_EXPONENT`); ``False`` sends a case to the exact
+    route (a user's block in extreme units, e.g. every entry scaled by 1e-100)."""
+    n_cases, n = block.mass.shape[0], block.mass.shape[-1]
+    flat = np.abs(np.concatenate([getattr(block, key).reshape(n_cases, -1) for key in MATRICES], axis=1))
+    finite = np.isfinite(flat).all(axis=1)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        logs = np.log2(np.where((flat > 0) & np.isfinite(flat), flat, 1.0))  # a zero entry is no factor
+    k = min(n + 1, logs.shape[1])
+    low = np.minimum(np.cumsum(np.sort(np.minimum(logs, 0.0), axis=1)[:, :k], axis=1).min(axis=1), 0.0)
+    high = np.cumsum(-np.sort(-np.maximum(logs, 0.0), axis=1)[:, :k], axis=1).max(axis=1)
+    terms = math.log2(math.factorial(n) * 3.0 ** n * (n + 1))
+    return finite & (low >= -FLOAT_RANGE_EXPONENT) & (high + terms <= FLOAT_RANGE_EXPONENT)
+
+
 def _zeros(n_cases, *shape):
     return np.zeros((n_cases, *shape))
 

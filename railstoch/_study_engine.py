@@ -192,9 +192,12 @@ CERTIFY_HERTZ = False
 CERTIFY_SHARE = 0.5
 
 #: The first-pass bound certifies a case where it is below FAST_RTOL / CERTIFY_SAFETY [-]. The bound
-#: is an upper bound of the error of the polynomial route from the block matrices; the factor 2
-#: covers what it does not see: the rounding of the state-space realisation that the exact
-#: route and the 40-digit references solve (the inverse of M in its A), measured below 1e-13.
+#: is an upper bound of the error of the polynomial route from the block matrices (M, K, S, B, C as
+#: given); the factor 2 is a margin, not a derivation. It does not cover the difference between the
+#: blocks and the rounded state-space realisation (A holds M⁻¹K) that the exact route solves: in
+#: ordinary cases that is below 1e-13, but at extreme admissible parameters (eigenvalues spread over
+#: 5e9) the realisation alone moved σ by 1.2e-6 while the polynomial route agreed with an independent
+#: 30-digit frequency-domain reference from the block matrices to 5e-15 (docs/studies.md).
 CERTIFY_SAFETY = 2.0
 
 
@@ -583,7 +586,8 @@ class _Engine:
                         total = term if total is None else _batched._polyadd(total, term)
                     nums[y] = total
             passes.append((dens, nums))
-        out = {"vert": vert, "vinv": vinv, "drv": drv, "dinv": dinv, "passes": passes}
+        out = {"vert": vert, "vinv": vinv, "drv": drv, "dinv": dinv, "passes": passes,
+               "in_range": (_batched.in_float_range(vert), _batched.in_float_range(drv))}
         if certify:
             out["ratios"] = self._ratios(raw, vinv, dinv, sizes)
         return out
@@ -711,12 +715,18 @@ class _Engine:
                                                       omega_0[rest] * SECOND_SCALING, 0)
                 error[rest] = _second_pass_estimate({key: q[rest] for key, q in first.items()}, second,
                                                     stable[rest], stable_second)
-        trusted = stable & (error <= FAST_RTOL)
         if index is None:
             blocks_of = ((blocks["vert"], blocks["vinv"]), (blocks["drv"], blocks["dinv"]))
         else:  # the cases' combinations, through the chunk's index
             blocks_of = tuple((blocks[b], index if blocks[i] is None else blocks[i][index])
                               for b, i in (("vert", "vinv"), ("drv", "dinv")))
+        # A block outside the float range of relative roundings (_batched.in_float_range): neither
+        # the bound nor the perturbed evaluation sees an underflowed term, so the exact route decides.
+        for ok, (_, at) in zip(blocks["in_range"], blocks_of):
+            if not ok.all():
+                ok = ok[at] if at is not None else ok if ok.size == error.size else np.repeat(ok[:1], error.size)
+                error = np.where(ok, error, np.inf)
+        trusted = stable & (error <= FAST_RTOL)
         return first, stable, trusted, error, (v,) + blocks_of
 
     def _pass(self, dens_p, nums_p, at, bt, log_v, omega_ref, reverse_from, bound=False):

@@ -196,3 +196,46 @@ def test_a_speed_sweep_is_certified_by_its_first_pass_with_the_same_sigma(monkey
     assert calls == [2 * len(res)]
     np.testing.assert_array_equal(res["sigma_M"], both["sigma_M"])  # the first evaluation is the same
     assert (res["route"] == both["route"]).all()
+
+
+def _scaled_lagged_drive(c):
+    """The geared drive with a motor-torque lag of the BlockModel docstring, every equation of
+    motion multiplied by ``c``: the same physics, the same σ for every c."""
+    from railstoch.mechanics import stack_matrix
+
+    def lagged_drive(th, thk, s_c, kc, gamma, tau, mu0, t0, beta, r):
+        o = 0.0 * th
+        return dict(coordinates=("twist", "phi_k", "q_m"), velocities=("dtwist", "omega_k", "m_motor"),
+                    inputs=("T",), outputs=("M",), units=("N m",),
+                    mass=c * stack_matrix([[th, th, o], [o, thk, o], [o, o, tau]]),
+                    damping=c * stack_matrix([[kc, o, o - 1], [-kc, t0 * beta * r**2, o], [-gamma, -gamma, o + 1]]),
+                    stiffness=c * stack_matrix([[s_c, o, o], [-s_c, o, o], [o, o, o]]),
+                    input_matrix=c * stack_matrix([[o], [-mu0 * r], [o]]),
+                    cq=stack_matrix([[s_c, o, o]]), cv=stack_matrix([[o, o, o]]), ca=stack_matrix([[o, o, o]]),
+                    feedthrough=stack_matrix([[o]]))
+
+    return rs.BlockModel(lagged_drive, {"th": 450.0, "thk": 250.0, "s_c": 3e6, "kc": 500.0, "gamma": -2000.0,
+                                        "tau": 0.01, "mu0": "adhesion.adhesion_coefficient",
+                                        "t0": "adhesion.static_wheel_load", "beta": "adhesion.creep_slope",
+                                        "r": "vehicle.wheel_radius"}, name="drive")
+
+
+def test_a_block_whose_polynomials_would_underflow_goes_to_the_exact_route():
+    # With every entry ~1e-107 the cofactor products (~c³) are subnormal: the polynomials lose
+    # their relative precision, and neither the first-pass bound nor the perturbed evaluation
+    # (both built on relative roundings) sees it: σ_M came out 0.2 % to 23 % off, certified.
+    # 256 speeds of one combination: the first-pass bound is in use (CERTIFY_CASES).
+    sc = rs.default_scenario()
+    speeds = np.geomspace(0.5, 100.0, _study_engine.CERTIFY_CASES)
+    plain = rs.evaluate(sc, {"speed": speeds}, drive=_scaled_lagged_drive(1.0))
+    assert set(plain["route"]) == {"batched"}  # the guard does not touch an ordinary block
+    mild = rs.evaluate(sc, {"speed": speeds}, drive=_scaled_lagged_drive(1e-10))
+    assert set(mild["route"]) == {"batched"}  # nor one in unusual but harmless units
+    tiny = rs.evaluate(sc, {"speed": speeds}, drive=_scaled_lagged_drive(1e-107))
+    assert set(tiny["route"]) == {"lyapunov"}
+    # Both routes agree to the fast route's own FAST_RTOL (1e-8): the same physics.
+    np.testing.assert_allclose(tiny["sigma_M"], plain["sigma_M"], rtol=_study_engine.FAST_RTOL)
+    assert not _batched.in_float_range(_batched.BlockArrays(
+        **{key: np.full((1, 2, 2), 1e-120) for key in ("mass", "damping", "stiffness")},
+        input_matrix=np.ones((1, 2, 1)), cq=np.ones((1, 1, 2)), cv=np.ones((1, 1, 2)), ca=np.ones((1, 1, 2)),
+        feedthrough=np.zeros((1, 1, 1)), outputs=("y",), inputs=("x",), cyclic=()))[0]
