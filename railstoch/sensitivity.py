@@ -35,7 +35,8 @@ through the connection of the track filter and the vehicle (the product rule in 
 meets each block's derivatives in one product.
 For a bogie (``sensitivity(..., bogie=…)``) the delayed cross terms of the covariance are
 differentiated too, through their own adjoints and the adjoint of the Fréchet derivative
-of the delayed transition; its matrices come from central differences.
+of the delayed transition; its matrices and their derivatives come from one batched
+complex-step build through the bogie's own model function.
 A speed-dependent creep law, creep relaxation and a user's block are differentiated through
 :mod:`railstoch._sensitivity_laws`. The derivation with units is in ``docs/sensitivity.md``.
 """
@@ -53,6 +54,7 @@ import weakref
 import numpy as np
 import scipy.linalg
 
+from . import _batched_bogie
 from . import drive as _drive
 from . import _sensitivity_laws
 from . import vertical as _vertical
@@ -62,7 +64,7 @@ from ._lyapunov import LyapunovSolver
 from ._validate import guarded, instance
 from ._warnings import PlausibilityWarning
 from .mechanics import state_matrices
-from .bogie import BOGIE_FIELDS, Bogie, bogie_delays, bogie_system
+from .bogie import BOGIE_FIELDS, Bogie, bogie_delays, bogie_model_matrices, bogie_system
 from .covariance import DEFAULT_RTOL
 from .loads import level
 from .parameters import SECTIONS, SPEED_META, check_speed, parameter_table, scenario_plausibility, value_message
@@ -1317,11 +1319,115 @@ def _batched_gramians(A, B, C):
 #: :data:`railstoch.bogie.BOGIE_FIELDS`.
 BOGIE_UNITS = {name.partition(".")[2]: unit for name, unit in BOGIE_FIELDS.items()}
 
-#: Relative step of the central differences of the bogie's matrices [-]. Its builder works
-#: in float arrays (no complex step); the matrices are affine or quadratic in each parameter
-#: apart from M⁻¹ and the spectral factor, so the truncation error h²|A‴|/6|A′| is ~1e-10
-#: and the rounding ε/h ~2e-11 relative to the matrices' scale.
+#: Relative step of the central differences of the bogie's matrices [-], the route kept only as
+#: the baseline of ``benchmarks/bench_sensitivity.py`` (d) and as a cross-check in the tests
+#: (:func:`_bogie_central_derivatives`): the matrices are affine or quadratic in each parameter
+#: apart from M⁻¹ and the spectral factor, so the truncation error h²|A‴|/6|A′| is ~1e-10 and the
+#: rounding ε/h ~2e-11 relative to the matrices' scale. :func:`sensitivity` differentiates by
+#: complex step (:func:`_bogie_cases`).
 BOGIE_STEP = 1e-5
+
+#: The scenario's and the bogie's fields of the bogie's vertical model function
+#: (:func:`railstoch.bogie.bogie_model_matrices`) and of the drive's
+#: (:func:`railstoch.drive.drive_matrices`), in their argument order.
+_BOGIE_VERTICAL_KEYS = _batched_bogie.VERTICAL_KEYS
+_BOGIE_DRIVE_KEYS = _batched_bogie.DRIVE_KEYS
+
+
+def _bogie_cases(scenario, bogie, names, values, outputs):
+    r"""The bogie system's (A, B, C, D) for the nominal parameters and their derivatives, from one
+    batched build of P + 1 complex-step cases (case 0 nominal, case 1 + j parameter j moved by
+    i·h_j, h_j = 10⁻²⁰|θ_j|): ``(a, b, c, d)`` real and ``(d_a, d_b, d_c)`` with the parameter
+    axis first.
+
+    ``names`` are the parameters of :func:`sensitivity` (``speed`` last), ``values`` their values.
+    The vertical model and the drives come from their model functions
+    (:func:`railstoch.bogie.bogie_model_matrices`, :func:`railstoch.drive.drive_matrices`) through
+    :func:`railstoch.mechanics.state_matrices`, the track filters from :func:`_track_filter`
+    (analytic in the spectrum's parameters and the speed): all analytic in every parameter, so
+    ``Im M(θ + ih)/h`` is each matrix's derivative to rounding. The states are those of
+    :class:`railstoch._batched_bogie.BogieMatrices` (the N filters, the vertical model, the N
+    drives); the connection is written out as block matrices (the same system as
+    :func:`~railstoch.bogie_system`, in another order of its states).
+    """
+    columns, steps = _cases(values)
+    n_cases = values.size + 1
+    p = dict(zip(names, columns))
+    fixed, _ = _batched_bogie.parameter_values(scenario, bogie)
+
+    def col(key):
+        return p[key] if key in p else np.broadcast_to(fixed[key], (n_cases,))
+
+    n_w = bogie.wheelsets
+    hertz = scenario.track.contact_stiffness is not None
+    vdata = bogie_model_matrices(n_w, *(col(key) for key in _BOGIE_VERTICAL_KEYS),
+                                 kh=col("track.contact_stiffness") if hertz else None)
+    av, bv, cv, dv, _ = state_matrices(vdata)
+    ddata = _drive.drive_matrices(*(col(key) for key in _BOGIE_DRIVE_KEYS))
+    ad, bd, cd, dd, _ = state_matrices(ddata)
+    spec = _factored(scenario.irregularity)
+    at, bt, ct, dt, track_out = _track_filter(spec, p, p["speed"], n_cases)
+    v_in, v_out, d_out = vdata["inputs"], vdata["outputs"], ddata["outputs"]
+    per = [label.rpartition("_")[0] for label in v_in[:len(v_in) // n_w]]  # u, du, ddu (u: Hertz)
+    if any(label not in track_out for label in per):
+        raise SignalError(
+            "input 'ddu' of the vertical model is produced by no block (the rail acceleration is not a finite "
+            "signal for a spectrum falling only as Ω⁻²; use a Hertz contact, `contact_stiffness` [N/m])")
+    rows = [track_out.index(label) for label in per]
+    c1, d1 = ct[:, rows], dt[:, rows]
+    nf, nv, nd, n_p = at.shape[-1], av.shape[-1], ad.shape[-1], len(per)
+    n = n_w * (nf + nd) + nv
+    fs = [slice(i * nf, (i + 1) * nf) for i in range(n_w)]
+    vs = slice(n_w * nf, n_w * nf + nv)
+    ds = [slice(n_w * nf + nv + i * nd, n_w * nf + nv + (i + 1) * nd) for i in range(n_w)]
+    dtype = np.result_type(at, av, ad)
+    # The vertical model's inputs U = Cf x_F + Df w: (K, N p, N nf) and (K, N p, N).
+    cf = np.zeros((n_cases, n_w * n_p, n_w * nf), dtype=dtype)
+    df = np.zeros((n_cases, n_w * n_p, n_w), dtype=dtype)
+    a = np.zeros((n_cases, n, n), dtype=dtype)
+    b = np.zeros((n_cases, n, n_w), dtype=dtype)
+    for i in range(n_w):
+        cf[:, i * n_p:(i + 1) * n_p, fs[i]] = c1
+        df[:, i * n_p:(i + 1) * n_p, i] = d1[:, :, 0]
+        a[:, fs[i], fs[i]] = at
+        b[:, fs[i], i] = bt[:, :, 0]
+    a[:, vs, :n_w * nf] = bv @ cf
+    a[:, vs, vs] = av
+    b[:, vs] = bv @ df
+    # T_i = Cv_T x_V + Dv_T U, the input of drive i.
+    t_rows = [v_out.index(f"T_{i + 1}") for i in range(n_w)]
+    t_c = np.zeros((n_cases, n_w, n), dtype=dtype)
+    t_c[:, :, :n_w * nf] = dv[:, t_rows] @ cf
+    t_c[:, :, vs] = cv[:, t_rows]
+    t_d = dv[:, t_rows] @ df
+    for i in range(n_w):
+        a[:, ds[i]] += bd[:, :, 0:1] * t_c[:, i:i + 1]
+        a[:, ds[i], ds[i]] += ad
+        b[:, ds[i]] = bd[:, :, 0:1] * t_d[:, i:i + 1]
+    c = np.zeros((n_cases, len(outputs), n), dtype=dtype)
+    d = np.zeros((n_cases, len(outputs), n_w), dtype=dtype)
+    for r, name in enumerate(outputs):
+        base, _, index = name.rpartition("_")
+        i = int(index) - 1 if index.isdigit() and 1 <= int(index) <= n_w else None
+        if name in v_out:
+            j = v_out.index(name)
+            c[:, r, :n_w * nf] = (dv[:, j:j + 1] @ cf)[:, 0]
+            c[:, r, vs] = cv[:, j]
+            d[:, r] = (dv[:, j:j + 1] @ df)[:, 0]
+        elif base in d_out and i is not None:
+            o = d_out.index(base)
+            c[:, r] = dd[:, o, 0:1] * t_c[:, i]
+            c[:, r, ds[i]] += cd[:, o]
+            d[:, r] = dd[:, o, 0:1] * t_d[:, i]
+        elif base in track_out and i is not None:
+            k = track_out.index(base)
+            c[:, r, fs[i]] = ct[:, k]
+            d[:, r, i] = dt[:, k, 0]
+        else:
+            raise SignalError(f"the bogie has no output {name!r}; outputs are T_i, M_i and the other drive "
+                              f"outputs per wheelset, u_i, du_i, {', '.join(v_out[n_w:])}")
+    (a0, b0, c0, d0), (d_a, d_b, d_c, _) = _nominal_and_derivatives((a, b, c, d), steps)
+    return (a0, b0, c0, d0), (d_a, d_b, d_c)
 
 
 def _with_parameter(scenario, bogie, name, value):
@@ -1353,12 +1459,15 @@ def _bogie_matrices(scenario, bogie, speed, outputs):
             np.asarray(sys.D, dtype=float))
 
 
-def _bogie_derivatives(scenario, bogie, speed, names, base, outputs):
-    """∂A, ∂B, ∂C by central differences of the bogie system's matrices, one parameter at a time
-    (a forward difference for a non-negative parameter at 0, where the matrices are affine in it)."""
+def _bogie_central_derivatives(scenario, bogie, names, values, outputs):
+    """As :func:`_bogie_cases` (in the states of :func:`~railstoch.bogie_system`), the derivatives by
+    central differences of the system's matrices, 2 builds per parameter (a forward difference
+    for a non-negative parameter at 0, where the matrices are affine in it): the former route,
+    kept for the benchmark's baseline and the tests."""
+    speed = values[-1]
     dA, dB, dC = [], [], []
     for j, name in enumerate(names):
-        value = base[j]
+        value = values[j]
         h = BOGIE_STEP * (abs(value) if value != 0 else 1.0)
         points = (value - h, value + h) if value != 0 else (value, value + h)
         built = []
@@ -1373,7 +1482,7 @@ def _bogie_derivatives(scenario, bogie, speed, names, base, outputs):
         dA.append((a1 - a0) / width)
         dB.append((b1 - b0) / width)
         dC.append((c1 - c0) / width)
-    return np.array(dA), np.array(dB), np.array(dC)
+    return _bogie_matrices(scenario, bogie, speed, outputs), (np.array(dA), np.array(dB), np.array(dC))
 
 
 def _delayed_gradient(a, b, c, taus, d_a, d_b, d_c, d_taus, unstable, speed):
@@ -1418,8 +1527,11 @@ def _delayed_gradient(a, b, c, taus, d_a, d_b, d_c, d_taus, unstable, speed):
     return var, grad
 
 
-def _bogie_sensitivity(scenario, bogie, speeds, outputs, k):
-    """The sensitivities of :func:`sensitivity` for the bogie (one speed at a time)."""
+def _bogie_sensitivity(scenario, bogie, speeds, outputs, k, derivatives=_bogie_cases):
+    """The sensitivities of :func:`sensitivity` for the bogie (one speed at a time): the matrices
+    and their derivatives from ``derivatives`` (:func:`_bogie_cases`, complex step; the benchmark
+    passes :func:`_bogie_central_derivatives` for its baseline), the delayed cross terms by
+    :func:`_delayed_gradient`."""
     bogie = instance("bogie", bogie, Bogie, "a railstoch Bogie")
     table = _parameter_table(scenario, _factored(scenario.irregularity))
     for key, unit in BOGIE_UNITS.items():
@@ -1431,14 +1543,13 @@ def _bogie_sensitivity(scenario, bogie, speeds, outputs, k):
     sigma = {y: np.zeros(S) for y in outputs}
     d_sigma = {y: np.zeros((S, n_par)) for y in outputs}
     for s, v in enumerate(speeds):
-        a, b, c, d = _bogie_matrices(scenario, bogie, v, outputs)
+        values = np.append(base, v)
+        (a, b, c, d), (d_a, d_b, d_c) = derivatives(scenario, bogie, names, values, outputs)
         for i, y in enumerate(outputs):
             if np.any(d[i] != 0):
                 raise ParameterError(
                     f"σ of output {y!r} is infinite at {v:g} [m/s]: it has a white-noise component "
                     "(with rigid contact the wheel force does; set track.contact_stiffness [N/m])")
-        values = np.append(base, v)
-        d_a, d_b, d_c = _bogie_derivatives(scenario, bogie, v, names, values, outputs)
         delays = bogie_delays(bogie, v)
         taus = np.array([delays[f"w_{i + 1}"] for i in range(bogie.wheelsets)])
         positions = np.array(bogie.positions())
