@@ -1336,11 +1336,23 @@ _BOGIE_DRIVE_KEYS = _batched_bogie.DRIVE_KEYS
 
 def _bogie_cases(scenario, bogie, names, values, outputs):
     r"""The bogie system's (A, B, C, D) for the nominal parameters and their derivatives, from one
-    batched build of P + 1 complex-step cases (case 0 nominal, case 1 + j parameter j moved by
-    i·h_j, h_j = 10⁻²⁰|θ_j|): ``(a, b, c, d)`` real and ``(d_a, d_b, d_c)`` with the parameter
-    axis first.
+    batched build (:func:`_bogie_build`) of P + 1 complex-step cases (case 0 nominal, case 1 + j
+    parameter j moved by i·h_j, h_j = 10⁻²⁰|θ_j|): ``(a, b, c, d)`` real and ``(d_a, d_b, d_c)``
+    with the parameter axis first. ``names`` are the parameters of :func:`sensitivity` (``speed``
+    last), ``values`` their values.
+    """
+    columns, steps = _cases(values)
+    a, b, c, d = _bogie_build(scenario, bogie, dict(zip(names, columns)), values.size + 1, outputs)
+    (a0, b0, c0, d0), (d_a, d_b, d_c, _) = _nominal_and_derivatives((a, b, c, d), steps)
+    return (a0, b0, c0, d0), (d_a, d_b, d_c)
 
-    ``names`` are the parameters of :func:`sensitivity` (``speed`` last), ``values`` their values.
+
+def _bogie_build(scenario, bogie, p, n_cases, outputs):
+    r"""The bogie system's (A, B, C, D) of ``n_cases`` cases, shapes (K, n, n), (K, n, N), (K, r, n),
+    (K, r, N), real or complex: ``p`` maps parameters of :func:`sensitivity` to arrays (K,), the
+    spectrum's and ``speed`` among them; a field of the scenario or the bogie that ``p`` lacks
+    keeps its value.
+
     The vertical model and the drives come from their model functions
     (:func:`railstoch.bogie.bogie_model_matrices`, :func:`railstoch.drive.drive_matrices`) through
     :func:`railstoch.mechanics.state_matrices`, the track filters from :func:`_track_filter`
@@ -1350,9 +1362,6 @@ def _bogie_cases(scenario, bogie, names, values, outputs):
     drives); the connection is written out as block matrices (the same system as
     :func:`~railstoch.bogie_system`, in another order of its states).
     """
-    columns, steps = _cases(values)
-    n_cases = values.size + 1
-    p = dict(zip(names, columns))
     fixed, _ = _batched_bogie.parameter_values(scenario, bogie)
 
     def col(key):
@@ -1426,8 +1435,7 @@ def _bogie_cases(scenario, bogie, names, values, outputs):
         else:
             raise SignalError(f"the bogie has no output {name!r}; outputs are T_i, M_i and the other drive "
                               f"outputs per wheelset, u_i, du_i, {', '.join(v_out[n_w:])}")
-    (a0, b0, c0, d0), (d_a, d_b, d_c, _) = _nominal_and_derivatives((a, b, c, d), steps)
-    return (a0, b0, c0, d0), (d_a, d_b, d_c)
+    return a, b, c, d
 
 
 def _with_parameter(scenario, bogie, name, value):

@@ -113,7 +113,7 @@ def _check_against_central_differences(sc, speed, output, res, bogie=None, exact
     """Every derivative of ``res`` (one speed) against central differences of the public route.
 
     ``exact_rtol`` is the relative error of the derivative under test itself (0 for the
-    complex-step route; the bogie's finite-difference matrices add theirs).
+    complex-step routes, the bogie's included).
     """
     sigma, eps_sigma = _sigma(sc, speed, output, bogie)
     accurate = 0
@@ -163,8 +163,8 @@ def test_bogie_derivatives_with_delays_match_central_differences(n, contact, spe
     bo = Bogie(n, 2.6, 3000.0, 2500.0, 1.2e6, 3.0e4)
     res = sensitivity(sc, [speed], outputs=(output,), bogie=bo)
     assert "bogie.wheelset_spacing" in res.parameters
-    # The matrices' central differences (step 1e-5 relative) are accurate to ~1e-9 relative.
-    sigma = _check_against_central_differences(sc, speed, output, res, bo, exact_rtol=1e-8, only=only)
+    # The matrices' derivatives are complex steps (exact to rounding): no error of their own.
+    sigma = _check_against_central_differences(sc, speed, output, res, bo, only=only)
     assert abs(res.sigma[output][0] / sigma - 1) <= 1e-11  # two refined solvers, as above
 
 
@@ -548,11 +548,12 @@ def test_bogie_physics_and_errors():
     res = sensitivity(sc, [25.0], outputs=("M_1", "M_2"), bogie=bo)
     a, mu = res.parameters.index("irregularity.amplitude"), res.parameters.index("adhesion.adhesion_coefficient")
     for y in ("M_1", "M_2"):
-        # σ ∝ √K and σ_M ∝ μ0 hold for the bogie too; the matrices' central differences (step
-        # 1e-5, quadratic in the step for C ∝ √K: (1e-5)²/8) leave ~1e-11, 1e-9 with margin.
-        assert res.elasticity[y][0, a] == pytest.approx(0.5, abs=1e-9)
-        assert res.elasticity[y][0, mu] == pytest.approx(1.0, abs=1e-9)
-    assert res.elasticity_dynamic_factor[0, mu] == pytest.approx(0.0, abs=1e-9)  # d from M_1
+        # σ ∝ √K and σ_M ∝ μ0 hold for the bogie too; the matrices' complex steps are exact, the
+        # rounding of the delayed sums (four forms, each a refined solve, ~2e-12 seen) remains:
+        # 1e-11 with margin.
+        assert res.elasticity[y][0, a] == pytest.approx(0.5, abs=1e-11)
+        assert res.elasticity[y][0, mu] == pytest.approx(1.0, abs=1e-11)
+    assert res.elasticity_dynamic_factor[0, mu] == pytest.approx(0.0, abs=1e-11)  # d from M_1
     with pytest.raises(ParameterError, match="`bogie` must be a railstoch Bogie"):
         sensitivity(sc, [25.0], bogie="two")
 

@@ -1,0 +1,151 @@
+"""The bogie's sensitivities (railstoch.sensitivity with ``bogie=``): its builder taking complex
+steps, every derivative against a complex step of σ itself with the exact delays, and the errors.
+The central differences of σ through the public covariance route are in test_sensitivity.py."""
+
+import dataclasses
+import importlib
+
+import numpy as np
+import pytest
+import scipy.linalg
+
+from railstoch import Bogie, ParameterError, SignalError, default_scenario, sensitivity
+from railstoch.bogie import bogie_model_matrices
+
+S = importlib.import_module("railstoch.sensitivity")  # the module (the name `sensitivity` is the function)
+
+MATRIX_KEYS = ("mass", "damping", "stiffness", "input_matrix", "cq", "cv", "ca", "feedthrough")
+#: Arguments of bogie_model_matrices after the number of wheelsets: the default scenario's vertical
+#: data and a Bo bogie's (m, mk, sv, kv, mp, sp, kp, a, mf, jf, ss, ks), and a Hertz stiffness.
+NOMINAL = (1.5e4, 2.5e3, 2e6, 4e4, 300.0, 1e8, 1e5, 2.6, 3000.0, 2500.0, 1.2e6, 3.0e4)
+KH = 1.4e9
+#: Steps of the reference's iterative refinement [-]: each contracts the error by κε ~1e-11.
+REFINE = 2
+
+
+def _random_sets(rng, count):
+    """``count`` parameter sets within ×/÷ 2 of NOMINAL (log-uniform), and Hertz stiffnesses."""
+    factors = np.exp(rng.uniform(-np.log(2), np.log(2), size=(len(NOMINAL) + 1, count)))
+    return [x * f for x, f in zip((*NOMINAL, KH), factors)]
+
+
+@pytest.mark.parametrize("n, hertz", [(1, False), (2, False), (3, True), (4, True)])
+def test_bogie_builder_takes_complex_steps(n, hertz):
+    rng = np.random.default_rng(15 + n)
+    *params, kh = _random_sets(rng, 300)
+    kh = kh if hertz else None
+    real = bogie_model_matrices(n, *params, kh=kh)
+    # Complex arrays with zero imaginary parts: the same numbers, bit for bit (the builder forms
+    # the same products and sums; a product with a zero imaginary part adds exact zeros).
+    lifted = bogie_model_matrices(n, *(x.astype(complex) for x in params),
+                                  kh=None if kh is None else kh.astype(complex))
+    for key in MATRIX_KEYS:
+        assert real[key].dtype == float and lifted[key].dtype == complex
+        assert np.array_equal(lifted[key].real, real[key]) and not np.any(lifted[key].imag), key
+    # A complex step in each parameter keeps its imaginary part through the builder (no float()
+    # or abs() cast drops it): Im M(θ + ih)/h against central differences of the real builder.
+    # The matrices are polynomials of degree ≤ 2 in each parameter (a enters squared through the
+    # lever arms), so the central difference has no truncation error, and its rounding is
+    # ~ε|M|/h_fd = 2e-11 of each matrix's scale at h_fd = 1e-5|θ|: 1e-9 of the scale with margin.
+    args = list(params) + ([kh] if hertz else [])
+    for j, x in enumerate(args):
+        h, h_fd = 1e-20 * x, 1e-5 * x
+        def build(k, value):
+            moved = [value if i == k else y for i, y in enumerate(args)]
+            return bogie_model_matrices(n, *moved[:12], kh=moved[12] if hertz else None)
+        stepped = build(j, x + 1j * h)
+        up, down = build(j, x + h_fd), build(j, x - h_fd)
+        for key in MATRIX_KEYS:
+            cs = stepped[key].imag / h.reshape(-1, *(1,) * (real[key].ndim - 1))
+            fd = (up[key] - down[key]) / (2 * h_fd).reshape(-1, *(1,) * (real[key].ndim - 1))
+            scale = np.max(np.abs(real[key]), axis=tuple(range(1, real[key].ndim)), keepdims=True)
+            assert np.all(np.abs(cs - fd) <= 1e-9 * scale), (j, key)
+
+
+def _sigma_complex(sc, bo, speed, output, name, step):
+    """σ with parameter ``name`` moved by i·step, exact delays: the bogie's matrices of that one
+    case (:func:`railstoch.sensitivity._bogie_build`, complex), the delays x_i/v (complex in v),
+    and σ² = Σ_i c X_ii cᵀ + 2 Σ_{i<j} c e^{Aδ_ij} X_ij cᵀ through Kronecker solves and a complex
+    matrix exponential, with transposes (not conjugates): analytic in the parameter, so Im σ / step
+    is its derivative, by a route that shares the matrices' builder only (not the adjoints). In
+    balanced coordinates, as the route under test, each Kronecker solve refined with residuals in
+    extended precision (:data:`REFINE` steps): without, its forward error (ε times the operator's
+    condition, ~1e5 with a Hertz contact) reached 2e-10 of σ."""
+    table = S._parameter_table(sc, S._factored(sc.irregularity))
+    values = {key: complex(v) for key, (v, _) in table.items()}
+    values.update({f"bogie.{key}": complex(getattr(bo, key)) for key in S.BOGIE_UNITS})
+    values["speed"] = complex(speed)
+    values[name] += 1j * step
+    a, b, c, d = (x[0] for x in S._bogie_build(sc, bo, {k: np.array([v]) for k, v in values.items()}, 1,
+                                                 (output,)))
+    assert not np.any(d)
+    bal = S._balance(a.real)  # a real diagonal similarity (σ is invariant): the solve's conditioning
+    a, b, c = a * bal[None, :] / bal[:, None], b / bal[:, None], c * bal[None, :]
+    taus = [i * values["bogie.wheelset_spacing"] / values["speed"] for i in range(bo.wheelsets)]
+    n = a.shape[0]
+    kron = np.kron(np.eye(n), a) + np.kron(a, np.eye(n))
+    lu, wide = scipy.linalg.lu_factor(kron), kron.astype(np.clongdouble)
+    var = 0.0
+    for i in range(bo.wheelsets):
+        for j in range(i, bo.wheelsets):
+            rhs = -np.outer(b[:, i], b[:, j]).reshape(-1, order="F")
+            x = scipy.linalg.lu_solve(lu, rhs).astype(np.clongdouble)
+            for _ in range(REFINE):  # residuals in extended precision: the forward error to ~ε
+                x += scipy.linalg.lu_solve(lu, (rhs - wide @ x).astype(complex))
+            x = x.astype(complex).reshape(n, n, order="F")
+            e = scipy.linalg.expm(a * (taus[j] - taus[i])) if j > i else np.eye(n)
+            var = var + (1.0 if i == j else 2.0) * (c[0] @ e @ x @ c[0])
+    return np.sqrt(var)
+
+
+#: The parameters that move the delays, a corner and the contact: those checked for three
+#: wheelsets (each of their σ takes Kronecker solves of order 32², about 0.1 s per parameter).
+DELAY_PARAMETERS = ("speed", "bogie.wheelset_spacing", "irregularity.pole_2", "track.contact_stiffness")
+
+
+@pytest.mark.parametrize("n, contact, speed, outputs, only", [(2, None, 20.0, ("M_2", "z_f"), None),
+                                                               (2, 1.4e9, 60.0, ("M_1", "T_2"), None),
+                                                               (3, 1.4e9, 35.0, ("M_1",), DELAY_PARAMETERS)])
+def test_every_bogie_derivative_matches_complex_step_of_sigma(n, contact, speed, outputs, only):
+    sc = default_scenario()
+    sc = sc.replace(track=dataclasses.replace(sc.track, contact_stiffness=contact))
+    bo = Bogie(n, 2.6, 3000.0, 2500.0, 1.2e6, 3.0e4)
+    res = sensitivity(sc, [speed], outputs=outputs, bogie=bo)
+    checked = [j for j, name in enumerate(res.parameters) if only is None or name in only]
+    assert len(checked) == (len(res.parameters) if only is None else len(only))
+    for y in outputs:
+        sigma = res.sigma[y][0]
+        for j in checked:
+            name, value = res.parameters[j], float(res.values[0, j])
+            step = 1e-20 * (abs(value) or 1.0)
+            cs = _sigma_complex(sc, bo, speed, y, name, step).imag / step
+            # In elasticity units: both routes round at ε times the condition of the Lyapunov
+            # operator (~1e4 here) and of the delayed transitions, relative to σ; 1e-10 leaves a
+            # margin of ~100 (the former central-difference matrices reached only ~1e-9).
+            assert abs(value * (res.d_sigma[y][0, j] - cs) / sigma) <= 1e-10, (y, name)
+        # σ itself: the same sum by two solvers (refined Schur, Kronecker): rounding only.
+        assert abs(_sigma_complex(sc, bo, speed, y, "speed", 0.0).real / sigma - 1) <= 1e-11
+
+
+def test_complex_step_and_former_central_differences_agree():
+    # The former route (central differences of bogie_system's matrices, step 1e-5) is accurate to
+    # ~1e-9 of each elasticity's scale (BOGIE_STEP's truncation and rounding); both give the same σ
+    # (the same model, in another order of the states) to rounding.
+    sc = default_scenario()
+    bo = Bogie(2, 2.6, 3000.0, 2500.0, 1.2e6, 3.0e4)
+    speeds = np.array([25.0])
+    new = S._bogie_sensitivity(sc, bo, speeds, ("M_1",), 3.0)
+    old = S._bogie_sensitivity(sc, bo, speeds, ("M_1",), 3.0, S._bogie_central_derivatives)
+    assert new.sigma["M_1"][0] == pytest.approx(old.sigma["M_1"][0], rel=1e-13)  # two orders of states
+    np.testing.assert_allclose(new.elasticity["M_1"], old.elasticity["M_1"], rtol=0, atol=1e-8)
+
+
+def test_bogie_errors_are_one_line():
+    sc = default_scenario()
+    bo = Bogie(2, 2.6, 3000.0, 2500.0, 1.2e6, 3.0e4)
+    with pytest.raises(SignalError, match="the bogie has no output 'X_1'") as err:
+        sensitivity(sc, [20.0], outputs=("X_1",), bogie=bo)
+    assert "\n" not in str(err.value)
+    # With rigid contact the wheel force has the direct term m_k m_p/(m_k + m_p) ddu: infinite σ.
+    with pytest.raises(ParameterError, match=r"σ of output 'T_1' is infinite at 20 \[m/s\]"):
+        sensitivity(sc, [20.0], outputs=("T_1",), bogie=bo)
