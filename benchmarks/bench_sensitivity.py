@@ -16,8 +16,10 @@
 (b) 10⁴ speeds in one call against 10⁴ × (a) one speed at a time, and against the σ_M
     of the batched study engine for the same speeds (``analyze(method="batched")``).
 (c) The same for Hertz contact (11 states).
-(d) A bogie of two wheelsets with exact delays (``sensitivity(..., bogie=…)``) against one
-    covariance solve with delays.
+(d) A bogie of two wheelsets with exact delays (``sensitivity(..., bogie=…)``, its matrices and
+    their derivatives from one batched complex-step build) against one covariance solve with
+    delays, and against the former route in the same run: central differences of the matrices,
+    two ``bogie_system`` builds per parameter.
 (e) Polach's law (dry preset) with creep relaxation, linearised at each speed: one speed against
     one covariance solve and against the paper's law in the same run, and 10⁴ speeds.
 
@@ -159,14 +161,23 @@ def bench_bogie(repeat):
     t_cov, cov = best_of(lambda: rs.covariance(system, ["M_1"], delays=delays), repeat, clock)
     t_build, _ = best_of(lambda: rs.covariance(rs.bogie_system(sc, bo, speed, outputs=["M_1"]), ["M_1"],
                                                delays=delays), repeat, clock)
-    t_sens, res = best_of(lambda: rs.sensitivity(sc, [speed], bogie=bo), max(repeat // 2, 1), clock)
+    t_sens, res = best_of(lambda: rs.sensitivity(sc, [speed], bogie=bo), repeat, clock)
+    speeds = np.array([speed])
+    t_old, old = best_of(lambda: sens._bogie_sensitivity(sc, bo, speeds, ("M_1",), 3.0,
+                                                         sens._bogie_central_derivatives),
+                         max(repeat // 2, 1), clock)
+    t_build_d, _ = best_of(lambda: sens._bogie_cases(sc, bo, res.parameters, res.values[0], ("M_1",)), repeat,
+                           clock)
     n_par = len(res.parameters)
+    dev = np.max(np.abs(res.elasticity["M_1"] - old.elasticity["M_1"]))
     print(f"(d) bogie of 2 wheelsets, exact delays, {system.nstates} states: all {n_par} sensitivities of σ_M1 "
           f"at {speed:g} m/s (σ_M1 = {res.sigma['M_1'][0]:.6g}, covariance: {cov.std('M_1'):.6g} N m)")
-    print(f"    sensitivity(bogie=…)                 {t_sens * 1e3:8.1f} ms")
+    print(f"    sensitivity(bogie=…)                 {t_sens * 1e3:8.1f} ms   (of it the complex-step build of "
+          f"{n_par + 1} cases {t_build_d * 1e3:.1f} ms)")
+    print(f"    former route, central differences    {t_old * 1e3:8.1f} ms   ratio {t_sens / t_old:6.3f}x "
+          f"({2 * n_par} bogie_system builds; elasticities agree to {dev:.1e})")
     print(f"    covariance() with delays, built       {t_cov * 1e3:8.3f} ms   ratio {t_sens / t_cov:6.1f}x")
-    print(f"    bogie_system + covariance()           {t_build * 1e3:8.3f} ms   ratio {t_sens / t_build:6.1f}x "
-          f"(the {2 * n_par} builds of the matrices' central differences dominate)")
+    print(f"    bogie_system + covariance()           {t_build * 1e3:8.3f} ms   ratio {t_sens / t_build:6.1f}x")
 
 
 def bench_polach(repeat, n_speeds):
