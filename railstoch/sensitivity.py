@@ -1517,7 +1517,9 @@ def _delayed_gradient(a, b, c, taus, d_a, d_b, d_c, d_taus, unstable, speed):
             if i == j:
                 g, lam = c, l0
             else:
-                e = scipy.linalg.expm(a * delta)
+                # e^{Aᵀδ} and W = L_exp(Aᵀδ, cᵀ (X cᵀ)ᵀ) from one scaling and squaring (below).
+                e_t, w = scipy.linalg.expm_frechet(a.T * delta, np.outer(c, x @ c))
+                e = e_t.T
                 g = c @ e
                 lam = _refined(a, t, u, np.outer(c, g), "T", speed)
             var += weight * float(g @ x @ c)
@@ -1529,7 +1531,6 @@ def _delayed_gradient(a, b, c, taus, d_a, d_b, d_c, d_taus, unstable, speed):
             term += d_c @ (x.T @ g) if i == j else d_c @ (x.T @ g)
             if i != j:
                 # c ∂(e^{Aδ}) X cᵀ = ⟨W, ∂A δ + A ∂δ⟩, W = L_exp(Aᵀδ, cᵀ (X cᵀ)ᵀ)
-                w = scipy.linalg.expm_frechet(a.T * delta, np.outer(c, x @ c), compute_expm=False)
                 term += delta * np.einsum("kab,ab->k", d_a, w) + (d_taus[:, j] - d_taus[:, i]) * np.sum(w * a)
             grad += weight * term
     return var, grad
