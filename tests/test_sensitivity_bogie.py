@@ -15,8 +15,8 @@ from railstoch.bogie import bogie_model_matrices
 S = importlib.import_module("railstoch.sensitivity")  # the module (the name `sensitivity` is the function)
 
 MATRIX_KEYS = ("mass", "damping", "stiffness", "input_matrix", "cq", "cv", "ca", "feedthrough")
-#: Arguments of bogie_model_matrices after the number of wheelsets: the default scenario's vertical
-#: data and a Bo bogie's (m, mk, sv, kv, mp, sp, kp, a, mf, jf, ss, ks), and a Hertz stiffness.
+#: Arguments of bogie_model_matrices after the number of wheelsets, as in its docstring's example
+#: (m, mk, sv, kv, mp, sp, kp, a, mf, jf, ss, ks), and a Hertz contact stiffness.
 NOMINAL = (1.5e4, 2.5e3, 2e6, 4e4, 300.0, 1e8, 1e5, 2.6, 3000.0, 2500.0, 1.2e6, 3.0e4)
 KH = 1.4e9
 #: Steps of the reference's iterative refinement [-]: each contracts the error by κε ~1e-11.
