@@ -58,6 +58,7 @@ Examples
 from __future__ import annotations
 
 import dataclasses
+import operator
 
 import numpy as np
 
@@ -107,11 +108,37 @@ class PresetValue(float):
     Examples
     --------
     >>> x = PresetValue(0.55)
-    >>> x, x == 0.55, type(x * 2) is float
-    (0.55, True, True)
+    >>> x, x == 0.55, type(x * 2) is float, type(x * np.float64(2.0)) is np.float64
+    (0.55, True, True, True)
     """
 
     __slots__ = ()
+
+    # Arithmetic as the plain float's, to the type of the result: Python would try the float
+    # methods of a subclass first and turn a NumPy scalar operand into a float (0.0 then
+    # divides with a ZeroDivisionError, not to inf as NumPy's).
+    def __neg__(self):
+        return -float(self)
+
+    def __pos__(self):
+        return float(self)
+
+    def __abs__(self):
+        return abs(float(self))
+
+
+def _plain_float_operator(op, reflected):
+    if reflected:
+        return lambda self, other: op(other, float(self))
+    return lambda self, other: op(self.__float__(), other)
+
+
+for _name in ("add", "sub", "mul", "truediv", "floordiv", "mod", "pow"):
+    setattr(PresetValue, f"__{_name}__", _plain_float_operator(getattr(operator, _name), False))
+    setattr(PresetValue, f"__r{_name}__", _plain_float_operator(getattr(operator, _name), True))
+setattr(PresetValue, "__divmod__", _plain_float_operator(divmod, False))
+setattr(PresetValue, "__rdivmod__", _plain_float_operator(divmod, True))
+del _name
 
 
 #: Step of the complex-step derivative [in units of the variable]: the derivative

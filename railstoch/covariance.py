@@ -65,7 +65,7 @@ import control as ct
 import numpy as np
 import scipy.linalg
 
-from ._errors import AccuracyError, SignalError, StabilityError
+from ._errors import AccuracyError, RailstochError, SignalError, StabilityError
 from ._lyapunov import ZERO_RTOL, LyapunovSolver
 
 __all__ = [
@@ -103,6 +103,12 @@ DECOUPLED_RTOL = 1e-10
 #: Relative tolerances for accepting a user's intensity matrix: symmetry and positive
 #: semi-definiteness up to rounding of its entries.
 INTENSITY_RTOL = 1e-12
+
+#: Largest magnitude of an entry of A, B, C, D [in their units]: the error estimates of the
+#: solve sum squares and products of entries (|C| |P| |C|ᵀ, ‖A‖_F²) over up to n² ~ 1e8 terms,
+#: which stay below the float64 maximum 1.8e308 for entries up to √(1.8e308/1e8) ≈ 1.3e150.
+#: No physical model in SI units comes near (the stiffest, a creep relaxation, has ~1e10 [1/s]).
+LARGEST_ENTRY = 1e150
 
 _EPS = float(np.finfo(float).eps)
 _TINY = float(np.finfo(float).tiny)
@@ -483,16 +489,19 @@ def _split_marginal(system, a, b_noise, rows, discrete, modes):
             return abs(z) < 1.0 - STABILITY_RTOL
     else:
         eigenvalues, marginal, _ = modes
-        cut = float(np.max(eigenvalues.real[~marginal], initial=-np.inf))  # the slowest stable mode
+        slowest = float(np.max(eigenvalues.real[~marginal], initial=-np.inf))  # the slowest stable mode
+        fastest = float(np.min(eigenvalues.real[marginal]))  # the marginal ones lie above every stable one
+        # halfway between, so that the Schur form's own rounding of an eigenvalue cannot move it across
+        cut = 0.5 * (slowest + fastest) if math.isfinite(slowest) else slowest
 
         def keep(x, y=None):
-            # stable: not marginal; the marginal ones lie above every stable decay rate
             return (x.real if y is None else x) <= cut
     t, u, n1 = scipy.linalg.schur(a, output="real", sort=keep)
     eig = _quasi_triangular_eigenvalues(t)
     bad, unstable = _margin(eig, discrete)
     if not discrete:
         bad = np.arange(eig.size) >= n1  # the ordered form: the marginal modes last
+        _check_reordering(system, eig[n1:], eigenvalues[marginal])
     t11, t12, t22 = t[:n1, :n1], t[:n1, n1:], t[n1:, n1:]
     u1, u2 = u[:, :n1], u[:, n1:]
     y = scipy.linalg.solve_sylvester(t11, -t22, -t12) if n1 else np.zeros((0, t22.shape[0]))
@@ -501,13 +510,32 @@ def _split_marginal(system, a, b_noise, rows, discrete, modes):
     step = max(1.0, float(np.linalg.norm(t22, 2)))
     scale = np.linalg.norm(rows, 2) * (1.0 + np.linalg.norm(y, 2)) * np.linalg.norm(b_noise, 2)
     markov, term = [], b2
-    for k in range(t22.shape[0]):
-        markov.append(float(np.linalg.norm(c2 @ term, 2)) / (scale * step**k) if scale > 0 else 0.0)
-        term = t22 @ term
-    if max(markov, default=0.0) > DECOUPLED_RTOL:
+    for _ in range(t22.shape[0]):
+        # C₂ T₂₂ᵏ B₂ / stepᵏ, the power divided out at each step so that it cannot overflow
+        markov.append(float(np.linalg.norm(c2 @ term, 2)) / scale if scale > 0 else 0.0)
+        term = (t22 @ term) / step
+    if not all(math.isfinite(x) for x in markov) or max(markov, default=0.0) > DECOUPLED_RTOL:
         raise _stability_error(system, eig[bad], unstable[bad], discrete,
                                ", excited by the noise and seen at the requested outputs")
     return t11, u1, y, u2, eig[bad]
+
+
+#: Agreement asked of the marginal eigenvalues of the reordered Schur form with those found
+#: before [relative to the largest |λ|]: the reordering moves an eigenvalue by its rounding,
+#: about n ε ‖A‖ κ; 1e-6 leaves room for κ ~ 1e8, and an eigenvalue that moved further (a
+#: model of extreme magnitudes: a stiffness of 1e30 [N/m] puts modes at 1e13 and 1e-1 [1/s])
+#: means the split-off part is not the marginal one.
+REORDER_RTOL = 1e-6
+
+
+def _check_reordering(system, removed, marginal):
+    """Raise unless the modes the Schur reordering split off are the marginal modes found before."""
+    scale = max(1.0, float(np.max(np.abs(marginal), initial=0.0)), float(np.max(np.abs(removed), initial=0.0)))
+    far = [z for z in removed if not np.min(np.abs(marginal - z), initial=np.inf) <= REORDER_RTOL * scale]
+    if removed.size != marginal.size or far:
+        shown_modes = format_eigenvalues(np.asarray(far or removed))
+        raise _extreme_error(system, "its marginal modes cannot be split off to working precision (the reordered "
+                                     f"Schur form has eigenvalue(s) {shown_modes} [1/s] among them)")
 
 
 # -- the result --------------------------------------------------------------------------------
@@ -697,6 +725,34 @@ def covariance(system, outputs=None, *, noise_intensity=None, delays=None, rtol=
     rtol = _real(rtol, "rtol", "-")
     if not 0 < rtol < 1:
         raise SignalError(f"`rtol` must be in (0, 1) [-], got {rtol:g}")
+    # Extreme but finite entries (a stiffness of 1e300 [N/m]) make LAPACK fail or an intermediate
+    # over- or underflow: one line naming the range of A, no traceback and no RuntimeWarning.
+    # (Intermediates that leave the float range are caught by the checks of their results.)
+    try:
+        with np.errstate(all="ignore"):
+            return _covariance(system, outputs, noise_intensity, delays, rtol)
+    except RailstochError:
+        raise
+    except (np.linalg.LinAlgError, ArithmeticError, ValueError) as exc:
+        detail = " ".join(str(exc).split())[:120] or type(exc).__name__
+        raise _extreme_error(system, f"a numerical routine failed ({detail})") from None
+
+
+def _extreme_error(system, reason):
+    """The one-line error for a numerical failure of the solve, naming the range of A's entries."""
+    text = ""
+    a = np.abs(np.asarray(system.A, dtype=float))
+    if a.size and np.all(np.isfinite(a)) and np.any(a > 0):
+        i, j = np.unravel_index(int(np.argmax(a)), a.shape)
+        labels = list(system.state_labels)
+        text = (f"; the entries of its A span {float(a[a > 0].min()):.2g} to {float(a[i, j]):.2g} (the largest in "
+                f"the row of state {labels[i]!r}, column {labels[j]!r})")
+    return SignalError(f"cannot compute the covariance of {system.name}: {reason}{text}; "
+                       "a parameter of extreme magnitude (a unit mistake?)")
+
+
+def _covariance(system, outputs, noise_intensity, delays, rtol):
+    """:func:`covariance` after its checks of ``system`` and ``rtol``."""
     discrete = _is_discrete(system)
     names, rows = _rows(system, outputs)
     if (delays is None and not discrete and rows and system.ninputs == 1
@@ -774,9 +830,9 @@ def _one_source(system, names, rows, noise_intensity, rtol):
         return None
     b = np.asarray(system.B, dtype=float)
     c = np.asarray(system.C, dtype=float).take(rows, axis=0)
-    # One finiteness check of A, B and C: a sum of squares is finite exactly where every entry
-    # is, or overflows (entries above 1e154), which the exact check then tells apart.
-    if not math.isfinite(np.vdot(a, a) + np.vdot(b, b) + np.vdot(c, c)):
+    # One finiteness check of A, B and C: a sum of squares is below LARGEST_ENTRY² where every
+    # entry is finite and within it, and otherwise (or for many large entries) the exact check tells.
+    if not np.vdot(a, a) + np.vdot(b, b) + np.vdot(c, c) < LARGEST_ENTRY**2:
         _check_finite(system, a, b, c, d)
     # The form rows [C; C A] in extended precision, C A formed in place.
     n_out = len(rows)
@@ -820,11 +876,18 @@ def _one_source(system, names, rows, noise_intensity, rtol):
 
 
 def _check_finite(system, *matrices):
-    """Raise :class:`SignalError` naming the first of A, B, C, D that holds a nan or an infinity."""
+    """Raise :class:`SignalError` naming the first of A, B, C, D that holds a nan or an infinity,
+    or an entry beyond :data:`LARGEST_ENTRY`."""
     for label, m in zip("ABCD", matrices):
         bad = ~np.isfinite(m)
         if np.count_nonzero(bad):
             raise SignalError(f"the matrices of {system.name} must be finite, {label} holds {m[bad][0]}")
+    for label, m in zip("ABCD", matrices):
+        big = np.abs(m) > LARGEST_ENTRY
+        if np.count_nonzero(big):
+            raise SignalError(f"the matrices of {system.name} must have entries within ±{LARGEST_ENTRY:.0e} (the error "
+                              f"estimates of the covariance square them), {label} holds {m[big][0]:.3g}; "
+                              "a parameter of extreme magnitude (a unit mistake?)")
 
 
 def _result(names, n, form_total, form_error, magnitudes, white, white_derivative, rtol, state, residual,

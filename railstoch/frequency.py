@@ -74,7 +74,8 @@ def _state_space_response(system, rows, omega):
     """G(iω) of the given output rows, shape (n_omega, n_rows, n_inputs)."""
     a = np.asarray(system.A, float)
     # A diagonal similarity (balancing) leaves G unchanged and evens out the state scales.
-    _, (scale, _) = scipy.linalg.matrix_balance(a, permute=False, separate=True)
+    with np.errstate(invalid="ignore"):  # SciPy casts the scaling factors to int too; only the permutation uses that
+        _, (scale, _) = scipy.linalg.matrix_balance(a, permute=False, separate=True)
     a = a * scale[None, :] / scale[:, None]
     b = np.asarray(system.B, float) / scale[:, None]
     c = np.asarray(system.C, float)[rows] * scale

@@ -128,3 +128,57 @@ def test_dynamic_factor_and_exceedance():
     assert rs.exceedance_probability(3.0) == pytest.approx(1 - 0.998650101968, rel=1e-9)  # Φ(3), tables
     with pytest.raises(rs.ParameterError, match=r"mean_torque.*\[N m\]"):
         rs.dynamic_factor(1.0, 0.0)
+
+
+# -- parameters of extreme magnitude: one line, never a numpy traceback or a RuntimeWarning ------
+
+
+def _bogie_covariance(secondary_stiffness):
+    sc = rs.default_scenario()
+    bogie = rs.Bogie(2, 2.6, 3000.0, 2500.0, secondary_stiffness, 3.0e4)
+    system = rs.bogie_system(sc, bogie, 20.0)
+    return rs.covariance(system, delays=rs.bogie_delays(bogie, 20.0))
+
+
+@pytest.mark.parametrize("secondary_stiffness", [1e30, 1e100, 1e300])
+def test_an_extreme_stiffness_is_one_signal_error_naming_the_range(secondary_stiffness):
+    # 1e300 [N/m] puts entries of 3e296 in A (beyond what the error estimates can square); 1e100
+    # made LAPACK's SVD fail; 1e30 spreads the eigenvalues over 1e14, where the Schur reordering of
+    # the marginal split moved modes (it returned σ_M = 1.76 instead of failing).
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # a RuntimeWarning would be an error (the command line's setting)
+        with pytest.raises(rs.SignalError, match=r"of bogie.*extreme magnitude \(a unit mistake\?\)") as info:
+            _bogie_covariance(secondary_stiffness)
+    assert "\n" not in str(info.value)
+
+
+def test_a_vanishing_stiffness_is_the_limit_of_a_soft_one():
+    # 1e-300 [N/m] (a denormal in A): the body bounce becomes a free mode, split off as one that
+    # no output sees; σ_M is the soft limit, that of 1e-30 [N/m] (whose spring force is below the
+    # rounding of every other term): equal within the 1e-8 accuracy asked of each.
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # no "invalid value encountered in cast" from the balancing
+        tiny = _bogie_covariance(1e-300)
+    soft = _bogie_covariance(1e-30)
+    assert tiny.removed_modes.size == 1
+    assert tiny.std("M_1") == pytest.approx(soft.std("M_1"), rel=1e-8)
+
+
+def test_entries_beyond_the_error_bookkeeping_are_refused_and_below_it_solved():
+    # ẋ = −a x + a w: σ² = a²/(2a) = a/2 exactly. At a = 1e149 every product of the bookkeeping
+    # stays in the float range; at 1e151 the squares of two entries would not (~1e302 summed over
+    # terms), so it is refused up front rather than given with an overflowed error estimate.
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        cov = rs.covariance(ct.ss([[-1e149]], [[1e149]], [[1.0]], [[0.0]], outputs=["x"]))
+        assert cov.variance("x") == pytest.approx(0.5e149, rel=1e-12)  # rounding of the scalar solve only
+        with pytest.raises(rs.SignalError, match=r"entries within ±1e\+150 .* A holds -1e\+151"):
+            rs.covariance(ct.ss([[-1e151]], [[1e151]], [[1.0]], [[0.0]], outputs=["x"]))
+        with pytest.raises(rs.SignalError, match=r"B holds 1e\+200"):
+            rs.covariance(ct.ss(-np.eye(2), [[1e200], [0.0]], [[1.0, 1.0]], [[0.0]]), delays={"u[0]": 0.0})
