@@ -189,14 +189,19 @@ def test_a_speed_dependent_adhesion_is_refused_not_linearised_at_constant_slope(
 
 
 def test_a_marginal_case_is_decided_by_the_exact_route(default):
-    # A body share on the secondary damper alone (s_s → 0) keeps a mode at λ = 0 that the noise
-    # excites and M_1 sees: the batched eigenvalue (0 to rounding) is within its error bound of
-    # the margin, so the exact route decides, and says "marginally stable": not asymptotically stable.
+    # A body share on the secondary damper alone (s_s → 0) keeps a mode at λ = 0, the body's
+    # position, which no force sees (the spring s_s z_b is gone): the batched eigenvalue (0 to
+    # rounding) is within its error bound of the margin, so the exact route decides, splits the
+    # mode off and gives the soft-spring limit. (The exact route once called it "marginally stable",
+    # its Schur reordering having moved the slowest stable mode, -0.412 [1/s], into the marginal part.)
     sc = bogie_scenario(default, secondary_stiffness=1e-30)
     res = rs.evaluate(sc, {"speed": [20.0]})
-    assert res["status"].tolist() == ["unstable"] and res["route"].tolist() == ["lyapunov"]
-    with pytest.raises(rs.StabilityError, match="marginally stable"):
-        rs.covariance(rs.bogie_system(sc, sc.bogie, 20.0, outputs=["M_1"]), delays=rs.bogie_delays(sc.bogie, 20.0))
+    assert res["status"].tolist() == ["ok"] and res["route"].tolist() == ["lyapunov"]
+    cov = rs.covariance(rs.bogie_system(sc, sc.bogie, 20.0, outputs=["M_1"]), delays=rs.bogie_delays(sc.bogie, 20.0))
+    assert cov.removed_modes.size == 1 and abs(cov.removed_modes[0]) < 1e-10  # the free body position
+    soft = rs.evaluate(bogie_scenario(default, secondary_stiffness=1e-2), {"speed": [20.0]})
+    # s_s = 0.01 [N/m], 8 decades below the primary stiffness, changes σ_M below the 1e-8 asked of both
+    assert res["sigma_M_1"][0] == pytest.approx(soft["sigma_M_1"][0], rel=1e-8)
 
 
 def test_an_overflowing_value_gets_one_line_naming_the_case(default):
