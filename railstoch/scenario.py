@@ -334,8 +334,8 @@ def parse_scenario(data, *, source="<dict>", base_dir=None, speeds=None):
     A relative ``[irregularity] profile`` path is taken from ``base_dir`` (the
     scenario file's directory; default the current directory). ``speeds`` [m/s], if
     given, are the speeds analysed instead of ``[analysis] speeds`` (a command's
-    ``--speeds``): the scenario holds them, and the checks at each speed (an effort
-    beyond the adhesion optimum) apply to them, not to the file's list.
+    ``--speeds``): the checks at each speed (an effort beyond the adhesion optimum)
+    apply to them, not to the file's list, which the scenario keeps as its record.
 
     Raises
     ------
@@ -401,8 +401,7 @@ def parse_scenario(data, *, source="<dict>", base_dir=None, speeds=None):
         raise ScenarioError(f"{where}: [adhesion] `law` other than 'constant' and {key_text('adhesion', 'relaxation_length')} are for "
                             "one wheelset: the bogie model has the paper's constant creep slope (remove [bogie])")
     speeds = _speeds(sections["analysis"]["speeds"], where)
-    if speeds_analysed is not None:
-        speeds = tuple(check_speed("speeds", v) for v in speeds_analysed)
+    analysed = speeds if speeds_analysed is None else tuple(check_speed("speeds", v) for v in speeds_analysed)
     m0 = mean_shaft_torque(adhesion, vehicle.wheel_radius)
     if not (math.isfinite(m0) and m0 > 0):
         raise ScenarioError(
@@ -411,7 +410,7 @@ def parse_scenario(data, *, source="<dict>", base_dir=None, speeds=None):
             f"{key_text('adhesion', 'adhesion_coefficient')} (or {key_text('adhesion', 'tractive_effort')} / T0) "
             f"× {key_text('adhesion', 'static_wheel_load')} over- or underflows; check their units"
         )
-    _check_models(vehicle, track, drive, adhesion, where, speeds)
+    _check_models(vehicle, track, drive, adhesion, where, analysed)
     fatigue = fatigue_sections(sections.get("shaft"), sections.get("duty"), where)
     return Scenario(vehicle, track, irregularity, drive, adhesion, speeds, source=source, fatigue=fatigue,
                     bogie=bogie)

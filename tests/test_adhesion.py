@@ -444,7 +444,8 @@ def test_the_optimum_is_checked_at_the_speeds_analysed(tmp_path, capsys):
     assert "0.39" in BEYOND_AT_30 and "speeds = [10.0, 20.0, 30.0, 40.0]" in BEYOND_AT_30
     with pytest.raises(rs.ScenarioError, match=r"\[adhesion\] at `speed` 30 \[m/s\] .* beyond the adhesion optimum"):
         rs.load_scenario(path)  # the file's own speeds
-    assert rs.load_scenario(path, speeds=(10.0, 20.0)).speeds == (10.0, 20.0)
+    # checked at the speeds analysed; the scenario keeps the file's list (the report records both)
+    assert rs.load_scenario(path, speeds=(10.0, 20.0)).speeds == (10.0, 20.0, 30.0, 40.0)
     with pytest.raises(rs.ScenarioError, match=r"\[adhesion\] at `speed` 40 \[m/s\] .* beyond the adhesion optimum"):
         rs.load_scenario(path, speeds=(10.0, 40.0))
     with warnings.catch_warnings():
