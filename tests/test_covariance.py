@@ -182,3 +182,26 @@ def test_entries_beyond_the_error_bookkeeping_are_refused_and_below_it_solved():
             rs.covariance(ct.ss([[-1e151]], [[1e151]], [[1.0]], [[0.0]], outputs=["x"]))
         with pytest.raises(rs.SignalError, match=r"B holds 1e\+200"):
             rs.covariance(ct.ss(-np.eye(2), [[1e200], [0.0]], [[1.0, 1.0]], [[0.0]]), delays={"u[0]": 0.0})
+
+
+def test_random_systems_of_any_magnitude_give_a_result_or_one_error_and_no_warning():
+    # Seeded 4-state systems (A = N(0,1) − 3I, mostly stable; an unstable draw is a StabilityError)
+    # with A, B or C scaled by 10^e over the float range: one-source and general routes alike
+    # either return finite variances or raise a railstoch error; a RuntimeWarning is an error here.
+    import warnings
+
+    rng = np.random.default_rng(1)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        for e in range(-300, 150, 7):
+            for which in range(3):
+                scale = [10.0**e if which == k else 1.0 for k in range(3)]
+                a = (rng.standard_normal((4, 4)) - 3 * np.eye(4)) * scale[0]
+                b, c = rng.standard_normal((4, 1)) * scale[1], rng.standard_normal((2, 4)) * scale[2]
+                for delays in (None, {"u[0]": 0.0}):  # the one-source route and the general one
+                    try:
+                        res = rs.covariance(ct.ss(a, b, c, np.zeros((2, 1))), delays=delays)
+                    except rs.RailstochError as exc:
+                        assert "\n" not in str(exc)
+                    else:
+                        assert np.all(np.isfinite(np.diag(res.matrix))), (e, which)
