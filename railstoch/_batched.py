@@ -119,10 +119,16 @@ def in_float_range(block):
     with np.errstate(divide="ignore", invalid="ignore"):
         logs = np.log2(np.where((flat > 0) & np.isfinite(flat), flat, 1.0))  # a zero entry is no factor
     k = min(n + 1, logs.shape[1])
-    low = np.minimum(np.cumsum(np.sort(np.minimum(logs, 0.0), axis=1)[:, :k], axis=1).min(axis=1), 0.0)
-    high = np.cumsum(-np.sort(-np.maximum(logs, 0.0), axis=1)[:, :k], axis=1).max(axis=1)
     terms = math.log2(math.factorial(n) * 3.0 ** n * (n + 1))
-    return finite & (low >= -FLOAT_RANGE_EXPONENT) & (high + terms <= FLOAT_RANGE_EXPONENT)
+    # Every product of k entries lies within 2^±k·max|log2|: most cases pass on that alone.
+    ok = finite & (k * np.abs(logs).max(axis=1, initial=0.0) + terms <= FLOAT_RANGE_EXPONENT)
+    rest = np.flatnonzero(finite & ~ok)
+    if rest.size:
+        part = logs[rest]
+        low = np.minimum(np.cumsum(np.sort(np.minimum(part, 0.0), axis=1)[:, :k], axis=1).min(axis=1), 0.0)
+        high = np.cumsum(-np.sort(-np.maximum(part, 0.0), axis=1)[:, :k], axis=1).max(axis=1)
+        ok[rest] = (low >= -FLOAT_RANGE_EXPONENT) & (high + terms <= FLOAT_RANGE_EXPONENT)
+    return ok
 
 
 def _zeros(n_cases, *shape):
