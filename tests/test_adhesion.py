@@ -458,6 +458,14 @@ def test_the_optimum_is_checked_at_the_speeds_analysed(tmp_path, capsys):
         assert main(["analyze", str(path), *extra]) == 2
         out, err = capsys.readouterr()
         assert out == "" and len(err.strip().splitlines()) == 1 and "adhesion optimum" in err
+    # the other commands that take --speeds: sensitivity (and fatigue has no [shaft] here: its own error)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        assert main(["sensitivity", str(path), "--speeds", "10,20"]) == 0
+        capsys.readouterr()
+        assert main(["sensitivity", str(path), "--speeds", "10,40"]) == 2
+        out, err = capsys.readouterr()
+        assert out == "" and len(err.strip().splitlines()) == 1 and "adhesion optimum" in err
 
 
 # -- a traction controller closed around the drive ------------------------------------------------

@@ -283,8 +283,8 @@ def load_spectrum_figure(scenario, result, band_limit=None):
 
 # -- the command ----------------------------------------------------------------------------------
 def run(args):
-    scenario = scenario_from(args)
     speeds = parse_speeds(args.speeds) if args.speeds is not None else None
+    scenario = scenario_from(args, speeds)  # a file's speeds that --speeds replaces are not checked
     band_limit = None if args.band_limit is None else positive("band-limit", args.band_limit, "Hz")
     if band_limit is not None and args.method == "narrow-band":
         raise ParameterError("`band-limit` [Hz] applies to the methods dirlik and tovo-benasciutti; "

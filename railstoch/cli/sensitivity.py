@@ -140,8 +140,9 @@ def write_figures(result, directory, *, force=False, top=None):
 
 
 def run(args):
-    scenario = scenario_from(args)
-    speeds = parse_speeds(args.speeds) if args.speeds is not None else scenario.speeds
+    given = parse_speeds(args.speeds) if args.speeds is not None else None
+    scenario = scenario_from(args, given)  # a file's speeds that --speeds replaces are not checked
+    speeds = given if given is not None else scenario.speeds
     k = positive("k", args.k, "-")
     top = None if args.top is None else int(positive("top", args.top, "-"))
     if args.out is not None:
