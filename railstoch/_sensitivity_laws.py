@@ -349,13 +349,8 @@ def parts_for(scenario, bogie=None, vertical=None, drive=None):
         if bogie is not None:
             raise ParameterError("sensitivity takes a user's `vertical` or `drive` block or a `bogie`, not both")
         return Parts(scenario, hertz, vertical, drive)
-    if not adhesion_laws.speed_dependent(scenario.adhesion):
-        return None
-    if bogie is not None:
-        raise ParameterError(
-            f"sensitivity of a bogie takes the paper's constant creep law without relaxation; this scenario has "
-            f"adhesion.law = {adhesion_laws.law_name(scenario.adhesion)!r}, relaxation_length = "
-            f"{scenario.adhesion.relaxation_length!r} [m]")
+    if not adhesion_laws.speed_dependent(scenario.adhesion) or bogie is not None:
+        return None  # (a bogie's drive takes the law per speed in railstoch.sensitivity._bogie_build)
     return Parts(scenario, hertz)
 
 

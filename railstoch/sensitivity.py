@@ -65,6 +65,7 @@ from ._validate import guarded, instance
 from ._warnings import PlausibilityWarning
 from .mechanics import state_matrices
 from .bogie import BOGIE_FIELDS, Bogie, bogie_delays, bogie_model_matrices, bogie_system
+from .adhesion import speed_dependent
 from .covariance import DEFAULT_RTOL
 from .loads import level
 from .parameters import SECTIONS, SPEED_META, check_speed, parameter_table, scenario_plausibility, value_message
@@ -995,9 +996,9 @@ def sensitivity(scenario, speeds=None, outputs=None, *, k=3.0, bogie=None, verti
         wheelset as one of the bogie's (:func:`~railstoch.bogie_system`),
         with the exact delays of the track seen by each wheelset: the parameters gain the
         bogie's (``bogie.wheelset_spacing`` …), the derivatives include those of the
-        delayed cross terms. Its builder is not complex-step ready: the matrix
-        derivatives are central differences (relative accuracy ~1e-9 instead of ~1e-15),
-        one speed at a time.
+        delayed cross terms. Its matrices' derivatives are complex steps through its model
+        function, as for one wheelset, one speed at a time; each wheelset's drive takes the
+        scenario's creep law (linearised at each speed) and creep relaxation.
     vertical, drive : BlockModel or control.StateSpace, optional
         A user's block in place of the built-in one, as in :func:`~railstoch.evaluate`:
         a :class:`~railstoch.BlockModel`'s parameters given by numbers are parameters
@@ -1363,20 +1364,26 @@ def _bogie_build(scenario, bogie, p, n_cases, outputs):
     :func:`~railstoch.bogie_system`, in another order of its states).
     """
     fixed, _ = _batched_bogie.parameter_values(scenario, bogie)
-
-    def col(key):
-        return p[key] if key in p else np.broadcast_to(fixed[key], (n_cases,))
-
+    columns = {key: np.broadcast_to(value, (n_cases,)) for key, value in fixed.items()}
+    columns.update(p)
     n_w = bogie.wheelsets
     hertz = scenario.track.contact_stiffness is not None
-    vdata = bogie_model_matrices(n_w, *(col(key) for key in _BOGIE_VERTICAL_KEYS),
-                                 kh=col("track.contact_stiffness") if hertz else None)
+    vdata = bogie_model_matrices(n_w, *(columns[key] for key in _BOGIE_VERTICAL_KEYS),
+                                 kh=columns["track.contact_stiffness"] if hertz else None)
     av, bv, cv, dv, _ = state_matrices(vdata)
-    ddata = _drive.drive_matrices(*(col(key) for key in _BOGIE_DRIVE_KEYS))
-    ad, bd, cd, dd, _ = state_matrices(ddata)
+    if speed_dependent(scenario.adhesion):
+        # The law linearised at the operating point of the speed, per case (the slope, the load
+        # sensitivity and the relaxation time complex in the law's parameters and the speed).
+        drv, (ad, bd, cd, dd) = _sensitivity_laws.law_drive(scenario.adhesion, columns, columns["speed"][None])
+        ad, bd, cd, dd = (x[0] for x in (ad, bd, cd, dd))
+        d_out = drv.outputs
+    else:
+        ddata = _drive.drive_matrices(*(columns[key] for key in _BOGIE_DRIVE_KEYS))
+        ad, bd, cd, dd, _ = state_matrices(ddata)
+        d_out = ddata["outputs"]
     spec = _factored(scenario.irregularity)
     at, bt, ct, dt, track_out = _track_filter(spec, p, p["speed"], n_cases)
-    v_in, v_out, d_out = vdata["inputs"], vdata["outputs"], ddata["outputs"]
+    v_in, v_out = vdata["inputs"], vdata["outputs"]
     per = [label.rpartition("_")[0] for label in v_in[:len(v_in) // n_w]]  # u, du, ddu (u: Hertz)
     if any(label not in track_out for label in per):
         raise SignalError(

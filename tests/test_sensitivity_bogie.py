@@ -9,7 +9,8 @@ import numpy as np
 import pytest
 import scipy.linalg
 
-from railstoch import Bogie, ParameterError, SignalError, default_scenario, sensitivity
+from railstoch import (Bogie, ParameterError, SignalError, bogie_delays, bogie_system, covariance, default_scenario,
+                       drive_model, sensitivity)
 from railstoch.bogie import bogie_model_matrices
 
 S = importlib.import_module("railstoch.sensitivity")  # the module (the name `sensitivity` is the function)
@@ -149,3 +150,45 @@ def test_bogie_errors_are_one_line():
     # With rigid contact the wheel force has the direct term m_k m_p/(m_k + m_p) ddu: infinite σ.
     with pytest.raises(ParameterError, match=r"σ of output 'T_1' is infinite at 20 \[m/s\]"):
         sensitivity(sc, [20.0], outputs=("T_1",), bogie=bo)
+
+
+def _sigma_with_law(sc, bo, speed):
+    """σ_M1 by the public route: the drive linearised at the speed (drive_model(speed=…)) for
+    every wheelset of bogie_system, and covariance with the exact delays."""
+    drive = drive_model(sc.drive, sc.adhesion, sc.vehicle.wheel_radius, speed=speed)
+    system = bogie_system(sc, bo, speed, drive=drive, outputs=["M_1"])
+    return covariance(system, delays=bogie_delays(bo, speed), rtol=1e-12).std("M_1")
+
+
+def test_bogie_with_a_speed_dependent_creep_law_matches_central_differences():
+    # Polach's law (dry preset) with creep relaxation: the drive of every wheelset linearised at
+    # the operating point of the speed. Each derivative against central differences of the public
+    # route at h = 1e-5|θ| (one-sided, second order, at a bound): truncation h²|σ‴|/6 and rounding
+    # ε_σ σ/h, each ~1e-10 of σ/θ (measured: ≤ 1e-10 in elasticity units for every parameter,
+    # ≤ 5e-9 relative where |e| ≥ 1e-2); 1e-8 of σ/θ and 1e-7 relative leave a margin of 20–100.
+    sc = default_scenario()
+    sc = sc.replace(adhesion=dataclasses.replace(sc.adhesion, law="polach", preset="polach_dry",
+                                                 creep_stiffness=3.6e7, relaxation_length=0.05))
+    bo = Bogie(2, 2.6, 3000.0, 2500.0, 1.2e6, 3.0e4)
+    speed = 30.0
+    res = sensitivity(sc, [speed], bogie=bo)
+    sigma = _sigma_with_law(sc, bo, speed)
+    assert res.sigma["M_1"][0] == pytest.approx(sigma, rel=1e-11)  # two refined solvers
+    assert "adhesion.creep_stiffness" in res.parameters and "adhesion.relaxation_length" in res.parameters
+    for j, name in enumerate(res.parameters):
+        value = float(res.values[0, j])
+        h = 1e-5 * (abs(value) or 1.0)
+
+        def f(x):
+            if name == "speed":
+                return _sigma_with_law(sc, bo, x)
+            return _sigma_with_law(*S._with_parameter(sc, bo, name, x), speed)
+
+        if name == "adhesion.adhesion_reduction":  # at its bound 1: a one-sided second-order difference
+            fd = (3 * f(value) - 4 * f(value - h) + f(value - 2 * h)) / (2 * h)
+        else:
+            fd = (f(value + h) - f(value - h)) / (2 * h)
+        exact = res.d_sigma["M_1"][0, j]
+        assert abs(fd - exact) <= 1e-8 * sigma / (abs(value) or 1.0), name
+        if abs(res.elasticity["M_1"][0, j]) >= 1e-2:
+            assert abs(fd - exact) <= 1e-7 * abs(exact), name

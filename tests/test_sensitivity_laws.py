@@ -482,9 +482,6 @@ def test_bad_blocks_are_one_clear_error():
         sensitivity(sc, [20.0], drive="geared")
     with pytest.raises(rs.ParameterError, match="unknown output 'F_k'"):
         sensitivity(sc, [20.0], outputs=("F_k",), drive=GEARED)
-    with pytest.raises(rs.ParameterError, match="bogie takes the paper's constant creep law") as info:
-        sensitivity(kalker(), [20.0], bogie=rs.Bogie(2, 2.6, 3000.0, 2500.0, 1.2e6, 3.0e4))
-    assert "\n" not in str(info.value)
     with pytest.raises(rs.ParameterError, match="not both"):
         sensitivity(sc, [20.0], drive=GEARED, bogie=rs.Bogie(2, 2.6, 3000.0, 2500.0, 1.2e6, 3.0e4))
 
