@@ -1355,7 +1355,9 @@ def _bogie_build(scenario, bogie, p, n_cases, outputs):
     keeps its value.
 
     The vertical model and the drives come from their model functions
-    (:func:`railstoch.bogie.bogie_model_matrices`, :func:`railstoch.drive.drive_matrices`) through
+    (:func:`railstoch.bogie.bogie_model_matrices`, :func:`railstoch.drive.drive_matrices`, the
+    latter with a speed-dependent law's linearisation at the speed of each case,
+    :func:`railstoch._sensitivity_laws.law_drive`) through
     :func:`railstoch.mechanics.state_matrices`, the track filters from :func:`_track_filter`
     (analytic in the spectrum's parameters and the speed): all analytic in every parameter, so
     ``Im M(θ + ih)/h`` is each matrix's derivative to rounding. The states are those of
