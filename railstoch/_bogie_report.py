@@ -13,7 +13,7 @@ from ._output import staged_directory
 from .bogie import bogie_delays, bogie_system
 from .analysis import route_summary
 from .frequency import output_psd
-from .quantities import RESULT_HEADINGS, RESULT_UNITS
+from .quantities import RESULT_HEADINGS, RESULT_UNITS, axis_label
 from .report import ReportError, check_report_directory
 
 #: Speeds of the σ_M and correlation curves [m/s]: a fine grid between the analysed speeds.
@@ -45,8 +45,8 @@ def sigma_figure(scenario, speeds):
         sigma = cov.std(f"M_{i + 1}")
         ax.plot(grid, sigma, label=f"wheelset {i + 1} (x = {bogie.positions()[i]:g} m)")
         ax.plot(speeds, np.interp(speeds, grid, sigma), "o", color=f"C{i}", ms=4)
-    ax.set_xlabel("speed v [m/s]")
-    ax.set_ylabel("σ_M [N m]")
+    ax.set_xlabel(axis_label("speed"))
+    ax.set_ylabel(axis_label("sigma_M"))
     ax.set_title(f"Shaft-torque σ per wheelset — bogie of {n}, a = {bogie.wheelset_spacing:g} m", fontsize="medium")
     ax.grid(True, alpha=0.3)
     ax.legend(fontsize="small")
@@ -65,7 +65,7 @@ def correlation_figure(scenario, speeds):
     else:
         ax.text(0.5, 0.5, "one wheelset: no pair", ha="center", va="center", transform=ax.transAxes)
     ax.axhline(0.0, color="0.5", lw=0.8)
-    ax.set_xlabel("speed v [m/s]")
+    ax.set_xlabel(axis_label("speed"))
     ax.set_ylabel("ρ(M_1, M_2) [-]")
     ax.set_title(f"Correlation of the shaft torques of wheelsets 1 and 2, τ = a/v, a = {bogie.wheelset_spacing:g} m",
                  fontsize="medium")

@@ -39,7 +39,7 @@ from ._study_fields import case_scenario, study_fields
 from ._study_result import StudyResult
 from ._validate import numerical_guard
 from .loads import UNLOADING_SIGMAS, level
-from .quantities import OUTPUT_UNITS
+from .quantities import OUTPUT_UNITS, RESULT_UNITS
 
 __all__ = ["BogieEngine", "evaluate_chunk"]
 
@@ -151,7 +151,7 @@ class BogieEngine:
             rate = {s: np.sqrt(res.dvar[:, j]) for s, j in index.items()}
         shaft = [f"M_{i + 1}" for i in range(self.n)]
         worst = np.max([sigma[s] for s in shaft], axis=0)
-        columns["sigma_M"], units["sigma_M"] = np.where(stable, worst, np.nan), "N m"
+        columns["sigma_M"], units["sigma_M"] = np.where(stable, worst, np.nan), RESULT_UNITS["sigma_M"]
         for column, signal, unit, derivative in self.columns:
             columns[column] = np.where(stable, (rate if derivative else sigma)[signal], np.nan)
             units[column] = unit
@@ -162,7 +162,7 @@ class BogieEngine:
         p = {name: np.broadcast_to(arrays[name] if name in arrays else _field(self.scenario, name), (count,))
              for name in ("vehicle.wheel_radius", "adhesion.adhesion_coefficient", "adhesion.static_wheel_load")}
         m0 = p["vehicle.wheel_radius"] * p["adhesion.adhesion_coefficient"] * p["adhesion.static_wheel_load"]
-        columns["mean_shaft_torque"], units["mean_shaft_torque"] = m0, "N m"
+        columns["mean_shaft_torque"], units["mean_shaft_torque"] = m0, RESULT_UNITS["mean_shaft_torque"]
         columns["dynamic_factor"], units["dynamic_factor"] = 1.0 + k * columns["sigma_M"] / np.abs(m0), "-"
         for i in range(self.n):
             columns[f"dynamic_factor_{i + 1}"] = 1.0 + k * columns[f"sigma_M_{i + 1}"] / np.abs(m0)

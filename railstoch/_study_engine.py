@@ -25,6 +25,7 @@ from . import vertical as _vertical
 from ._errors import AccuracyError, ParameterError, SignalError, StabilityError
 from ._study_fields import OUTPUT_UNITS, _base_values, case_scenario, study_fields
 from .mechanics import BlockModel, statespace_matrices
+from .quantities import RESULT_UNITS, SIGNAL_UNITS, STUDY_COLUMNS
 from ._study_result import StudyResult
 from .covariance import STABILITY_RTOL, covariance
 from .loads import UNLOADING_SIGMAS, level
@@ -241,7 +242,7 @@ DRIVE_SECTIONS = ("drive.", "adhesion.", "vehicle.wheel_radius")
 
 #: The outputs of the track filter: the profile and its derivatives, ``s^p`` times it.
 TRACK_POWERS = {"u": 0, "du": 1, "ddu": 2}
-TRACK_UNITS = {"u": "m", "du": "m/s", "ddu": "m/s²"}
+TRACK_UNITS = {name: SIGNAL_UNITS[name] for name in TRACK_POWERS}
 
 #: At most this share of distinct parameter combinations in a pass for the block polynomials to
 #: be formed once per combination [-]: above it, the gather costs more than it saves.
@@ -329,7 +330,7 @@ class _Part:
         elif isinstance(model, ct.StateSpace):
             if not model.isctime():
                 raise SignalError(f"the {role} block {model.name!r} must be continuous-time")
-            data = statespace_matrices(model, units=_CONTRACT_UNITS)
+            data = statespace_matrices(model, units=SIGNAL_UNITS)
             self.keys = ()
             self.fixed = _batched._block(data, 1)
             self.outputs, self.units, self.inputs = data["outputs"], data["units"], data["inputs"]
@@ -406,10 +407,6 @@ class _Part:
         if key is not None:
             self.memo = (key, block, guard, result)
         return result
-
-
-#: Units of the signals of the contract for a fixed ``StateSpace`` block (which carries none).
-_CONTRACT_UNITS = {"T": "N", "M": "N m", "u": "m", "du": "m/s", "ddu": "m/s²"}
 
 
 def _transfer(block, powers, outputs, guard):
@@ -958,20 +955,25 @@ def _evaluate_block(engine, arrays, k, margins, prepared=None):
         units[f"sigma_rate_{y}"] = f"{engine.units[y]}/s"
     p = engine.parameters(arrays, n)
     m0 = p["vehicle.wheel_radius"] * p["adhesion.adhesion_coefficient"] * p["adhesion.static_wheel_load"]
-    columns["mean_shaft_torque"], units["mean_shaft_torque"] = m0, "N m"
+    columns["mean_shaft_torque"] = m0
     columns["dynamic_factor"] = 1.0 + k * columns["sigma_M"] / np.abs(m0)
-    units["dynamic_factor"] = "-"
-    columns["stable"], units["stable"] = stable, ""
-    columns["max_real_eigenvalue"], units["max_real_eigenvalue"] = max_re, "1/s"
+    columns["stable"] = stable
+    columns["max_real_eigenvalue"] = max_re
     columns["status"] = np.where(stable, np.where(inaccurate, "inaccurate", "ok"), "unstable")
-    units["status"] = ""
     if "T" in engine.outputs:
         # 3σ_T/T0 [-]: the wheel unloads at 1 or more (inf with rigid contact, σ_T = inf).
         columns["unloading_ratio"] = UNLOADING_SIGMAS * columns["sigma_T"] / p["adhesion.static_wheel_load"]
-        units["unloading_ratio"] = "-"
-    columns["route"], units["route"] = route, ""
-    columns["error_estimate"], units["error_estimate"] = np.where(route == "batched", error, np.nan), "-"
+    columns["route"] = route
+    columns["error_estimate"] = np.where(route == "batched", error, np.nan)
+    units.update((name, column_unit(name)) for name in columns if name not in units)
     return StudyResult(columns, units)
+
+
+def column_unit(name):
+    """The unit of a column of a study's table that is neither a study field nor a σ: a result
+    field's (:data:`~railstoch.quantities.RESULTS`) or a study column's
+    (:data:`~railstoch.quantities.STUDY_COLUMNS`)."""
+    return RESULT_UNITS[name] if name in RESULT_UNITS else STUDY_COLUMNS[name][0]
 
 
 def evaluate_chunk(grid, start, stop, *, outputs=("M",), k=3.0, derivative_outputs=(), margins=True):

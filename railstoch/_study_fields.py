@@ -20,7 +20,7 @@ from ._validate import scenario_argument, shown
 from ._warnings import PlausibilityWarning
 from .bogie import BOGIE_FIELDS
 from .parameters import SPEED_META, Adhesion, Drive, Track, Vehicle, check_speed, value_message
-from .quantities import OUTPUT_UNITS  # units of the outputs whose σ a study can report (the registry)
+from .quantities import OUTPUT_UNITS, RESULT_UNITS  # units of the outputs whose σ a study can report (the registry)
 from .scenario import SCHEMA
 
 __all__ = ["OUTPUT_UNITS", "case_scenario", "study_fields", "study_warnings"]
@@ -60,7 +60,7 @@ def study_fields(scenario=None, *, vertical=None, drive=None):
     >>> study_fields()["track.stiffness"]
     'N/m'
     """
-    fields = {"speed": "m/s"}
+    fields = {"speed": RESULT_UNITS["speed"]}
     for section in _SECTIONS:
         for key, unit in SCHEMA[section].items():
             key = key.rstrip("?")

@@ -51,7 +51,7 @@ OUTPUTS = tuple((name, SIGNAL_UNITS[name]) for name in ("M", "M_total", "F_k", "
 #: The further output of the drive with a motor-torque input (:func:`drive_model` with
 #: ``motor_input=True``): the slip-velocity fluctuation :math:`r\dot\Phi_k` a traction
 #: controller measures.
-CONTROL_OUTPUTS = (("slip_velocity", "m/s"),)
+CONTROL_OUTPUTS = (("slip_velocity", SIGNAL_UNITS["slip_velocity"]),)
 
 
 def drive_matrices(th, thk, s_c, kc, gamma, mu0, t0, beta, r, *, slope=None, sensitivity=None,

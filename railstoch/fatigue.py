@@ -52,7 +52,7 @@ from ._validate import finite, nonnegative, positive, scenario_argument, shown
 from .covariance import covariance
 from .frequency import output_psd
 from .parameters import _quantity, field_unit
-from .quantities import RESULT_UNITS
+from .quantities import RESULT_UNITS, SIGNAL_UNITS
 from .system import track_vehicle_system
 
 __all__ = [
@@ -890,11 +890,22 @@ FATIGUE_UNITS = {
     "sigma_M": RESULT_UNITS["sigma_M"],
     "upcrossing_rate": RESULT_UNITS["upcrossing_rate"],
     "duration": "s",
-    "expected_max_shaft_torque": "N m",
-    "exceeded_shaft_torque": "N m",
+    "expected_max_shaft_torque": SIGNAL_UNITS["M_total"],
+    "exceeded_shaft_torque": SIGNAL_UNITS["M_total"],
     "life_time": "s",
     "life_distance": "m",
     "start_stop_share": "-",
+}
+
+#: Units of the duty-cycle fields of :meth:`ScenarioFatigue.as_dict` beside :data:`FATIGUE_UNITS`
+#: (SI; the lives as the per-speed ones).
+DUTY_UNITS = {
+    "damage_rate": "1/s",
+    "life_time": FATIGUE_UNITS["life_time"],
+    "life_distance": FATIGUE_UNITS["life_distance"],
+    "design_damage": "-",
+    "equivalent_torque_amplitude": SIGNAL_UNITS["M"],
+    "margin": "-",
 }
 
 
@@ -971,8 +982,7 @@ class ScenarioFatigue:
             },
             "exceedance_probability": self.probability,
             "unavailable": dict(self.unavailable),
-            "units": dict(FATIGUE_UNITS, damage_rate="1/s", life_time="s", life_distance="m",
-                          design_damage="-", equivalent_torque_amplitude="N m", margin="-"),
+            "units": {**FATIGUE_UNITS, **DUTY_UNITS},
         }
 
 

@@ -798,7 +798,7 @@ def plot_nonlinear(run, *, mean_torque=None, title=None, zoom_samples=ZOOM_SAMPL
     ax.axvspan(t[0], run.settle, color="0.85", zorder=0, label="settling (not in the statistics)")
     ax.set_xlim(t[0], t[-1])
     ax.set_xlabel("time t [s]")
-    ax.set_ylabel("M0 + M̃ [N m]" if mean_torque is not None else "M̃ [N m]")
+    ax.set_ylabel(f"M0 + M̃ [{SIGNAL_UNITS['M']}]" if mean_torque is not None else f"M̃ [{SIGNAL_UNITS['M']}]")
     ax.legend(loc="lower right", fontsize="small")
     first = int(round(run.settle / run.dt))
     window = slice(first, min(t.size, first + zoom_samples))
@@ -815,7 +815,7 @@ def plot_nonlinear(run, *, mean_torque=None, title=None, zoom_samples=ZOOM_SAMPL
         axs.axhline(run.optimum_slip, color="k", linestyle="--", linewidth=1.0,
                     label=f"adhesion optimum at T0, {run.optimum_slip:.3g} [m/s]")
     axs.set_xlabel("time t [s]")
-    axs.set_ylabel("slip velocity w [m/s]")
+    axs.set_ylabel(f"slip velocity w [{SIGNAL_UNITS['slip_velocity']}]")
     axs.legend(loc="lower right", fontsize="small")
     for axis in (ax, axz, axs):
         axis.grid(True, alpha=0.3)

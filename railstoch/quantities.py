@@ -16,8 +16,8 @@ text column by its bare name.
 
 from __future__ import annotations
 
-__all__ = ["OUTPUT_UNITS", "RENAMED_RESULTS", "RESULTS", "RESULT_HEADINGS", "RESULT_UNITS", "SIGNALS", "SIGNAL_UNITS",
-           "csv_header"]
+__all__ = ["CONTROL_SIGNALS", "OUTPUT_UNITS", "RENAMED_RESULTS", "RESULTS", "RESULT_HEADINGS", "RESULT_UNITS",
+           "SIGNALS", "SIGNAL_UNITS", "STUDY_COLUMNS", "axis_label", "csv_header"]
 
 #: The signals of the railstoch signal contract: name → (unit, description).
 SIGNALS = {
@@ -39,13 +39,20 @@ SIGNALS = {
     "omega": ("rad/s", "fluctuation of the angular velocity of the drive side"),
     "omega_k": ("rad/s", "fluctuation of the angular velocity of the wheelset"),
     "twist": ("rad", "torsion angle of the shaft"),
+    "M_motor": ("N m", "motor-torque fluctuation on the drive side, from a traction controller"),
+    "slip_velocity": ("m/s", "slip-velocity fluctuation r dΦ_k/dt that a traction controller measures"),
 }
+
+#: The signals of the drive with a motor-torque input (:func:`railstoch.traction_plant`), which
+#: the built-in cascade of a study or a simulation does not have.
+CONTROL_SIGNALS = ("M_motor", "slip_velocity")
 
 #: Unit of each signal, for headers and labels.
 SIGNAL_UNITS = {name: unit for name, (unit, _) in SIGNALS.items()}
 
-#: Units of the outputs whose σ a study can report (every signal but the driving noise).
-OUTPUT_UNITS = {name: unit for name, unit in SIGNAL_UNITS.items() if name != "w"}
+#: Units of the outputs whose σ a study can report (every signal of the built-in cascade but the
+#: driving noise).
+OUTPUT_UNITS = {name: unit for name, unit in SIGNAL_UNITS.items() if name != "w" and name not in CONTROL_SIGNALS}
 
 #: The fields of an analysis result (:class:`railstoch.SpeedResult`) that tables and files
 #: show: field → (unit, heading, description).
@@ -60,6 +67,17 @@ RESULTS = {
     "exceedance_probability": ("-", "P(M > M0 + kσ_M)", "probability that M0 + M exceeds M0 + kσ_M"),
     "upcrossing_rate": ("1/s", "ν⁺(M0 + kσ_M)", "Rice rate of up-crossings of M0 + kσ_M"),
     "unloading_ratio": ("-", "3σ_T/T0", "3σ_T/T0: the wheel unloads at 1 or more"),
+}
+
+#: The further columns of a study's table (:class:`railstoch.StudyResult`), beside the study
+#: fields, the ``sigma_<signal>`` columns and the result fields of :data:`RESULTS` it shares:
+#: column → (unit, description).
+STUDY_COLUMNS = {
+    "stable": ("", "whether every eigenvalue of the case has a negative real part"),
+    "max_real_eigenvalue": ("1/s", "largest real part of the eigenvalues (NaN for a stable case without margins)"),
+    "status": ("", "ok, inaccurate or unstable"),
+    "route": ("", "the numerical route of the case: batched or lyapunov"),
+    "error_estimate": ("-", "estimated relative error of the fast route's σ"),
 }
 
 #: Former names of result fields, kept as deprecated attribute aliases of
@@ -85,3 +103,15 @@ def csv_header(name, unit):
     'M [N m]'
     """
     return f"{name} [{unit}]" if unit else name
+
+
+def axis_label(name):
+    """The axis label of a result field: ``heading [unit]`` from :data:`RESULTS`.
+
+    Examples
+    --------
+    >>> axis_label("sigma_M"), axis_label("speed")
+    ('σ_M [N m]', 'speed v [m/s]')
+    """
+    unit, heading, _ = RESULTS[name]
+    return f"{heading} [{unit}]"

@@ -46,7 +46,7 @@ from .analysis import RESULT_UNITS, SpeedResult, result_warnings, route_summary
 from .drive import drive_model
 from .frequency import output_psd
 from .parameters import check_speed
-from .quantities import RESULT_HEADINGS
+from .quantities import RESULT_HEADINGS, axis_label
 from .scenario import SCHEMA
 from .system import track_vehicle_system
 from .vertical import vertical_model
@@ -450,9 +450,9 @@ def speed_figure(results):
     fig, (ax_s, ax_d) = _figure(2, height=5.6)
     ax_s.plot(speeds, sigma, "o-", color="C0")
     ax_d.plot(speeds, factor, "s-", color="C3")
-    ax_s.set_ylabel("σ_M [N m]")
+    ax_s.set_ylabel(axis_label("sigma_M"))
     ax_d.set_ylabel(f"d = 1 + {k:g}σ_M/M0 [-]")
-    ax_d.set_xlabel("speed v [m/s]")
+    ax_d.set_xlabel(axis_label("speed"))
     if results:
         ax_s.set_title(f"Shaft-torque fluctuation, M0 = {results[0].mean_shaft_torque:.6g} [N m]")
     ax_d.set_title(f"Dynamic factor (level M0 + {k:g}σ_M)")
@@ -715,9 +715,9 @@ def comparison_speed_figure(entries):
         style = _overlay_style(number, marker=True)
         ax_s.plot(speeds, [r.sigma_M for r in results], label=label, **style)
         ax_d.plot(speeds, [r.dynamic_factor for r in results], **style)
-    ax_s.set_ylabel("σ_M [N m]")
+    ax_s.set_ylabel(axis_label("sigma_M"))
     ax_d.set_ylabel(f"d = 1 + {k:g}σ_M/M0 [-]")
-    ax_d.set_xlabel("speed v [m/s]")
+    ax_d.set_xlabel(axis_label("speed"))
     ax_s.set_title("Shaft-torque fluctuation")
     ax_d.set_title(f"Dynamic factor (level M0 + {k:g}σ_M)")
     ax_s.set_ylim(bottom=0.0)

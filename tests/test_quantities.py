@@ -32,7 +32,8 @@ def test_every_unit_table_is_derived_from_the_registry():
     assert simulation.SIGNAL_UNITS is quantities.SIGNAL_UNITS
     assert study.OUTPUT_UNITS is quantities.OUTPUT_UNITS
     assert rs.RESULT_UNITS is quantities.RESULT_UNITS
-    assert set(quantities.OUTPUT_UNITS) == set(quantities.SIGNALS) - {"w"}  # every output but the noise
+    # every output of the built-in cascade but the noise (the motor-input drive's signals are no study output)
+    assert set(quantities.OUTPUT_UNITS) == set(quantities.SIGNALS) - {"w"} - set(quantities.CONTROL_SIGNALS)
     # every σ of a result is named sigma_<signal> with the signal's unit
     for name, unit in quantities.RESULT_UNITS.items():
         if name.startswith("sigma_"):

@@ -22,7 +22,7 @@ from ..bogie import BOGIE_FIELDS as bogie_fields
 from ..bogie import bogie_delays, bogie_system
 from ..loads import dynamic_factor
 from ..parameters import check_speed, scenario_plausibility
-from ..quantities import SIGNAL_UNITS, csv_header
+from ..quantities import SIGNAL_UNITS, axis_label, csv_header
 from ..report import check_report_directory
 from ..simulation import default_time_step, plot_realisation
 from ..study import CsvSink, case_scenario, make_grid, study_fields, study_warnings, sweep
@@ -176,7 +176,8 @@ def run_sweep(args, scenario, speeds):
             d_each = np.array([data[f"dynamic_factor_{i + 1}"][rows] for i in range(n)])
             curves.append((combo, sig, d_each))
         source = f"{scenario.source}, {scenario.irregularity.name}"
-        _bogie_sweep_plot(tmp / "sigma_M.png", list(vary), speeds, curves, 1, "σ_M [N m]", "Shaft-torque σ_M", source)
+        _bogie_sweep_plot(tmp / "sigma_M.png", list(vary), speeds, curves, 1, axis_label("sigma_M"),
+                          "Shaft-torque σ_M", source)
         _bogie_sweep_plot(tmp / "dynamic_factor.png", list(vary), speeds, curves, 2, f"d = 1 + {args.k:g}σ_M/M0 [-]",
                           "Dynamic factor d", source)
     write_stdout(f"railstoch sweep: {total} cases of a bogie of {n} wheelsets -> {out / 'sweep.csv'}, "
@@ -218,7 +219,7 @@ def _bogie_sweep_plot(path, names, speeds, curves, which, ylabel, title, source)
         ax.fill_between(speeds, np.nanmin(worst, axis=0), np.nanmax(worst, axis=0), alpha=0.3,
                         label=f"most loaded wheelset, min … max over {len(curves)} combinations")
         ax.legend(fontsize="small")
-    ax.set_xlabel("speed v [m/s]")
+    ax.set_xlabel(axis_label("speed"))
     ax.set_ylabel(ylabel)
     ax.set_title(f"{title} per wheelset — {source}", fontsize="medium")
     ax.grid(True, alpha=0.3)

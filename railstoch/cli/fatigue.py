@@ -18,7 +18,7 @@ from .._errors import ParameterError, SpectrumError
 from .._output import check_output_directory, staged_directory, write_stdout
 from .._validate import positive
 from ..covariance import covariance
-from ..fatigue import FATIGUE_METHODS, fatigue_psd_grid, scenario_fatigue
+from ..fatigue import FATIGUE_METHODS, FATIGUE_UNITS, fatigue_psd_grid, scenario_fatigue
 from ..parameters import scenario_plausibility
 from ..simulation import default_time_step, simulate
 from ..system import track_vehicle_system
@@ -45,18 +45,22 @@ RAINFLOW_DURATION = 600.0
 
 _LABELS = {"narrowband": "narrow band", "dirlik": "Dirlik", "tovo-benasciutti": "Tovo–Benasciutti"}
 
-#: Columns of the per-speed table: key, heading, unit, scale, format.
-TABLE = (
-    ("speed", "speed", "m/s", 1.0, "{:7.2f}"),
-    ("damage_rate_narrowband", "D_NB", "1/s", 1.0, "{:10.4g}"),
-    ("damage_rate_dirlik", "D_Dirlik", "1/s", 1.0, "{:10.4g}"),
-    ("damage_rate_tovo_benasciutti", "D_TB", "1/s", 1.0, "{:10.4g}"),
-    ("life_time", "life", "h", 1 / 3600.0, "{:10.4g}"),
-    ("life_distance", "life", "km", 1e-3, "{:10.4g}"),
-    ("expected_max_shaft_torque", "E[max M]", "N m", 1.0, "{:10.1f}"),
-    ("exceeded_shaft_torque", "M(p)", "N m", 1.0, "{:10.1f}"),
-    ("start_stop_share", "start-stop", "-", 1.0, "{:10.5f}"),
-)
+#: The lives are shown in hours and kilometres, not in the SI units of :data:`FATIGUE_UNITS`:
+#: key → (unit shown, factor from the SI value).
+SHOWN_UNITS = {"life_time": ("h", 1 / 3600.0), "life_distance": ("km", 1e-3)}
+
+#: Columns of the per-speed table: key, heading, unit, scale, format (units from FATIGUE_UNITS).
+TABLE = tuple((key, heading, *SHOWN_UNITS.get(key, (FATIGUE_UNITS[key], 1.0)), fmt) for key, heading, fmt in (
+    ("speed", "speed", "{:7.2f}"),
+    ("damage_rate_narrowband", "D_NB", "{:10.4g}"),
+    ("damage_rate_dirlik", "D_Dirlik", "{:10.4g}"),
+    ("damage_rate_tovo_benasciutti", "D_TB", "{:10.4g}"),
+    ("life_time", "life", "{:10.4g}"),
+    ("life_distance", "life", "{:10.4g}"),
+    ("expected_max_shaft_torque", "E[max M]", "{:10.1f}"),
+    ("exceeded_shaft_torque", "M(p)", "{:10.1f}"),
+    ("start_stop_share", "start-stop", "{:10.5f}"),
+))
 
 
 def register(sub):

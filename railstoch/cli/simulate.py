@@ -57,6 +57,7 @@ from ..loads import dynamic_factor
 from ..nonlinear import MAX_STEPS as NONLINEAR_MAX_STEPS
 from ..nonlinear import plot_nonlinear, run_warnings, simulate_nonlinear
 from ..parameters import check_speed, scenario_plausibility
+from ..quantities import OUTPUT_UNITS
 from ..simulation import SIGNAL_UNITS, ZOOM_SAMPLES, default_time_step, iter_simulate, plot_realisation
 from ..system import explain_instability, track_vehicle_system
 from ._common import add_force_argument, add_scenario_argument, csv_header, parse_names, scenario_from
@@ -66,7 +67,7 @@ from ._warnings import emit, quiet
 #: Default CSV columns (``--outputs``); every column is headed ``name [unit]``.
 OUTPUTS = ("u", "T", "M")
 #: Signals ``--outputs`` may name, with their units: the model's outputs (not its input w).
-SIGNALS = {name: unit for name, unit in SIGNAL_UNITS.items() if name != "w"}
+SIGNALS = OUTPUT_UNITS
 #: Largest record accepted [samples]: 2·10⁸ rows are ~15 GB of CSV.
 MAX_STEPS = 200_000_000
 #: Steps per streamed block (CSV writing, progress, histogram accumulation).
@@ -299,11 +300,12 @@ def run(args):
 
 #: Files of ``--nonlinear``.
 NONLINEAR_FILES = ("nonlinear.csv", "nonlinear.json", "nonlinear.png")
-#: Columns of ``nonlinear.csv``: (header name, unit, record).
-NONLINEAR_COLUMNS = (("M_linear", "N m", ("linear", "M")), ("M", "N m", ("nonlinear", "M")),
-                     ("T", "N", ("linear", "T")), ("slip_velocity", "m/s", ("nonlinear", "slip_velocity")),
-                     ("normal_load", "N", ("nonlinear", "normal_load")),
-                     ("creep_force", "N", ("nonlinear", "creep_force")))
+#: Columns of ``nonlinear.csv``: (header name, unit, record). The totals ``normal_load``
+#: (T0 + T) and ``creep_force`` (F_k0 + F_k) carry the units of their fluctuations' signals.
+NONLINEAR_COLUMNS = tuple((name, SIGNAL_UNITS[signal], record) for name, signal, record in (
+    ("M_linear", "M", ("linear", "M")), ("M", "M", ("nonlinear", "M")), ("T", "T", ("linear", "T")),
+    ("slip_velocity", "slip_velocity", ("nonlinear", "slip_velocity")),
+    ("normal_load", "T", ("nonlinear", "normal_load")), ("creep_force", "F_k", ("nonlinear", "creep_force"))))
 
 
 def run_nonlinear(args):

@@ -20,6 +20,7 @@ from .._output import check_output_directory, staged_directory, write_stdout
 from .. import study
 from ..study import (OUTPUT_UNITS, CsvSink, StudyResult, _unknown_field, make_grid, study_fields, study_warnings,
                      sweep, unloading_count, unloading_text)
+from ..quantities import axis_label
 from ._bogie import run_sweep
 from ._common import add_force_argument, parse_speeds
 from ._common import parse_vary as _parse_vary
@@ -161,7 +162,7 @@ def _plot(path, entries, key, ylabel, title, source):
         long_labels = max(len(text) for text in labels) > 40
         fig.legend(handles, labels, loc="outside lower center", ncols=1 if long_labels else 2, fontsize="small",
                    frameon=False, title=_legend_title(entries) if each else None, title_fontsize="small")
-    ax.set_xlabel("speed v [m/s]")
+    ax.set_xlabel(axis_label("speed"))
     ax.set_ylabel(ylabel)
     note = f"; {unstable} unstable cases not drawn" if unstable else ""
     ax.set_title(f"{title} — {source}{note}", fontsize="medium")
@@ -249,7 +250,7 @@ def run(args):
         first = the_bases[0].scenario
         source = (f"{first.source}, {first.irregularity.name}" if len(the_bases) == 1
                   else f"{len(the_bases)} scenarios compared")
-        _plot(tmp / "sigma_M.png", entries, "sigma_M", "σ_M [N m]", "Shaft-torque σ_M", source)
+        _plot(tmp / "sigma_M.png", entries, "sigma_M", axis_label("sigma_M"), "Shaft-torque σ_M", source)
         _plot(tmp / "dynamic_factor.png", entries, "dynamic_factor", f"d = 1 + {args.k:g}σ_M/M0 [-]",
               "Dynamic factor d", source)
     unstable_cases = sum(acc.unstable for _, _, acc in entries)
