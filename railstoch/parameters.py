@@ -376,14 +376,19 @@ class Vehicle:
     220725.0
     """
 
-    sprung_mass: float = _quantity("kg", positive, (1.7e4, 2.0e4), "domain notes: sprung-mass share 17–20 t")
-    wheelset_mass: float = _quantity("kg", positive, (1.8e3, 2.5e3), "domain notes: wheelset 1.8–2.5 t")
+    sprung_mass: float = _quantity("kg", positive, (1.7e4, 2.0e4), "domain notes: sprung-mass share 17–20 t",
+                                   symbol="m", description="superstructure share carried by the wheelset, > 0")
+    wheelset_mass: float = _quantity("kg", positive, (1.8e3, 2.5e3), "domain notes: wheelset 1.8–2.5 t",
+                                     symbol="m_k", description="> 0")
     suspension_stiffness: float = _quantity("N/m", positive, (2e6, 5e6),
-                                            "domain notes: primary suspension 2–5 MN/m per wheelset")
+                                            "domain notes: primary suspension 2–5 MN/m per wheelset",
+                                            symbol="s_v", description="> 0")
     suspension_damping: float = _quantity("N s/m", nonnegative, (3e4, 6e4),
-                                          "domain notes: primary damping 30–60 kN s/m per wheelset")
+                                          "domain notes: primary damping 30–60 kN s/m per wheelset",
+                                          symbol="k_v", description="≥ 0")
     wheel_radius: float = _quantity("m", positive, (0.42, 0.625),
-                                    "domain notes: r ≈ 0.625 m; 840 mm wheels (coaches, freight) for the low end")
+                                    "domain notes: r ≈ 0.625 m; 840 mm wheels (coaches, freight) for the low end",
+                                    symbol="r", description="> 0")
 
     def __post_init__(self):
         _check(self)
@@ -420,15 +425,20 @@ class Track:
     1400000000.0
     """
 
-    mass: float = _quantity("kg", positive, (100.0, 300.0), "domain notes: track mass 100–300 kg")
-    stiffness: float = _quantity("N/m", positive, (5e7, 1.6e8), "domain notes: track stiffness 50–160 MN/m")
-    damping: float = _quantity("N s/m", nonnegative, (5e4, 1e5), "domain notes: track damping 50–100 kN s/m")
+    mass: float = _quantity("kg", positive, (100.0, 300.0), "domain notes: track mass 100–300 kg",
+                            symbol="m_p", description="track mass moving with the wheelset, > 0")
+    stiffness: float = _quantity("N/m", positive, (5e7, 1.6e8), "domain notes: track stiffness 50–160 MN/m",
+                                 symbol="s_p", description="> 0")
+    damping: float = _quantity("N s/m", nonnegative, (5e4, 1e5), "domain notes: track damping 50–100 kN s/m",
+                               symbol="k_p", description="≥ 0")
     # No hard upper bound: rigid contact is the limit k_H → ∞, and a very stiff contact is
     # a legitimate way to approach it (the study engine's error estimate guards its numerics).
     contact_stiffness: float | None = _quantity(
         "N/m", positive, (1.4e9, 2.8e9),
         "domain notes: ≈ 1.4 GN/m per wheel at 100 kN; the two wheels of a wheelset in parallel, 2.8 GN/m",
-        hard=(1.4e5, None), default=None)
+        hard=(1.4e5, None), default=None, symbol="k_H",
+        description="*optional*: linearised Hertz spring of the wheelset, both wheels in parallel (twice the "
+                    "per-wheel value of most tables); absent: rigid contact")
 
     def __post_init__(self):
         _check(self)
@@ -465,15 +475,20 @@ class Drive:
     """
 
     motor_inertia: float = _quantity("kg m²", positive, (400.0, 800.0),
-                                     "domain notes: J_m i² ≈ 400–800 kg m² referred to the axle")
+                                     "domain notes: J_m i² ≈ 400–800 kg m² referred to the axle", symbol=r"\Theta",
+                                     description="drive side referred to the axle ($J_m i^2$ + gearing), > 0")
     wheelset_inertia: float = _quantity("kg m²", positive, (250.0, 300.0),
-                                        "domain notes: wheelset polar inertia 250–300 kg m²")
+                                        "domain notes: wheelset polar inertia 250–300 kg m²", symbol=r"\Theta_k",
+                                        description="> 0")
     shaft_stiffness: float = _quantity("N m/rad", positive, (1e6, 5e6),
-                                       "domain notes: drive torsional stiffness 1–5 MN m/rad at the axle")
+                                       "domain notes: drive torsional stiffness 1–5 MN m/rad at the axle",
+                                       symbol="s_c", description="> 0")
     # The domain notes give no range for the material damping and the motor slope (only
     # its sign: < 0 natural characteristic, 0 torque control, > 0 destabilising).
-    shaft_damping: float = _quantity("N m s/rad", nonnegative)
-    motor_torque_slope: float = _quantity("N m s/rad", finite)
+    shaft_damping: float = _quantity("N m s/rad", nonnegative, symbol="k_c", description="≥ 0")
+    motor_torque_slope: float = _quantity(
+        "N m s/rad", finite, symbol=r"\gamma",
+        description=r"$dM/d\dot\varphi$: < 0 natural characteristic, 0 torque control, > 0 destabilising")
 
     def __post_init__(self):
         _check(self)
@@ -574,35 +589,61 @@ class Adhesion:
             raise ParameterError(f"`{name}` must be <= 1 [{unit}] (a reduction of Kalker's stiffness), got {value!r}")
         return value
 
-    creep_slope: float = _quantity("s/m", nonnegative, (0.5, 5.0), "domain notes: β ≈ 0.5–5 s/m")
+    _polach = '*optional*, law `"polach"`'  # the start of the reference entry of each Polach key
+    creep_slope: float = _quantity("s/m", nonnegative, (0.5, 5.0), "domain notes: β ≈ 0.5–5 s/m", symbol=r"\beta",
+                                   description=r"$d\mu/d(\text{slip velocity})$, ≥ 0; required for the paper's law only")
     # μ0 is bounded by the physics, not by a factor: 0 < μ0 < 1 is checked below; the
     # plausible upper end is the adhesion limit of dry clean rail, about 0.4–0.5, with
     # margin; the lower end catches a tractive effort in kN typed as N (μ0 ~ 1e-3).
     adhesion_coefficient: float = _quantity("-", positive, None, "adhesion limit of dry rail ≈ 0.4–0.5",
                                             plausible=(0.01, 0.6), hard=(None, None),
-                                            hints=("a `tractive_effort` in kN typed as N?", None))
+                                            hints=("a `tractive_effort` in kN typed as N?", None),
+                                            symbol=r"\mu_0", description="0 < μ0 < 1; **or**")
     static_wheel_load: float = _quantity(
-        "N", positive, (1.8e5, 2.2e5), "domain notes: (m + m_k) g of the typical masses, 17–20 t + 1.8–2.5 t")
-    law: str | None = _quantity("name", _name_check(ADHESION_LAWS), default=None)
-    preset: str | None = _quantity("name", _name_check(tuple(ADHESION_PRESETS)), default=None)
+        "N", positive, (1.8e5, 2.2e5), "domain notes: (m + m_k) g of the typical masses, 17–20 t + 1.8–2.5 t",
+        symbol="T_0", description="*optional*; static load of the wheelset on the rails, both wheels together (the "
+                                  r"axle load); default $(m + m_k)\cdot 9.81$ (with `[bogie]`: "
+                                  r"$((m + m_f)/N + m_k)\cdot 9.81$)")
+    law: str | None = _quantity("name", _name_check(ADHESION_LAWS), default=None,
+                                description='*optional*: `"constant"` (default, the paper\'s), `"kalker"` or '
+                                            '`"polach"`; see {doc}`adhesion`')
+    preset: str | None = _quantity("name", _name_check(tuple(ADHESION_PRESETS)), default=None,
+                                   description=f'{_polach}: `"polach_dry"` or `"polach_wet"`, Polach\'s recommended sets')
     creep_stiffness: float | None = _quantity(
-        "N", positive, (3.6e7, 3.6e7), "domain notes: Kalker f11 ≈ 18 MN per wheel, k_x = 2 f11", default=None)
+        "N", positive, (3.6e7, 3.6e7), "domain notes: Kalker f11 ≈ 18 MN per wheel, k_x = 2 f11", default=None,
+        symbol="k_x", description="*optional*: the wheelset's longitudinal creep stiffness ($2f_{11}$), laws "
+                                  '`"kalker"` and `"polach"`')
     # Polach's parameters: the domain notes give no ranges; the presets (docs/adhesion.md)
     # are the recommended values.
     static_friction: float | None = _quantity("-", positive, None, plausible=(0.01, 1.0), hard=(None, None),
-                                              default=None)
-    friction_ratio: float | None = _quantity("-", _unit_interval, default=None)
-    friction_decay: float | None = _quantity("s/m", nonnegative, default=None)
-    adhesion_reduction: float | None = _quantity("-", _reduction, default=None)
-    slip_reduction: float | None = _quantity("-", _unit_interval, default=None)
-    contact_shear_stiffness: float | None = _quantity("N/m³", positive, default=None)
-    contact_semi_axis_a: float | None = _quantity("m", positive, default=None)
-    contact_semi_axis_b: float | None = _quantity("m", positive, default=None)
+                                              default=None, symbol=r"\mu_s",
+                                              description=f"{_polach}: friction at zero slip velocity")
+    friction_ratio: float | None = _quantity("-", _unit_interval, default=None, symbol="A",
+                                             description=rf"{_polach}: $\mu_\infty/\mu_s$, 0 ≤ A ≤ 1")
+    friction_decay: float | None = _quantity(
+        "s/m", nonnegative, default=None, symbol="B",
+        description=f"{_polach}: fall of the friction with the slip velocity, ≥ 0")
+    adhesion_reduction: float | None = _quantity(
+        "-", _reduction, default=None, symbol="k_A",
+        description=f"{_polach}: reduction factor of the contact stiffness in the area of adhesion, 0 < k_A ≤ 1")
+    slip_reduction: float | None = _quantity(
+        "-", _unit_interval, default=None, symbol="k_S",
+        description=f"{_polach}: reduction factor of the contact stiffness in the area of slip, 0 ≤ k_S ≤ 1")
+    contact_shear_stiffness: float | None = _quantity("N/m³", positive, default=None, symbol="C",
+                                                      description=f"{_polach}, with both semi-axes")
+    contact_semi_axis_a: float | None = _quantity(
+        "m", positive, default=None, symbol="a_0",
+        description=f"{_polach}: the longitudinal semi-axis of one wheel's contact ellipse at $T_0$")
+    contact_semi_axis_b: float | None = _quantity(
+        "m", positive, default=None, symbol="b_0",
+        description=f"{_polach}: the lateral semi-axis of one wheel's contact ellipse at $T_0$")
     # Below 1 μm (a thousandth of a contact semi-axis) the lag τ = L/v has no physical meaning
     # and only stiffens the model (τ = 5e-11 s: an eigenvalue spread of 5e10).
-    relaxation_length: float | None = _quantity("m", positive, hard=(1e-6, None), default=None)
+    relaxation_length: float | None = _quantity(
+        "m", positive, hard=(1e-6, None), default=None, symbol="L",
+        description="*optional*, any law: the creep force lags by $L/v$, ≥ 1 μm")
 
-    del _name_check, _unit_interval, _reduction
+    del _name_check, _unit_interval, _reduction, _polach
 
     def __post_init__(self):
         if self.law == "constant":

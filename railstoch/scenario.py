@@ -81,6 +81,12 @@ def declared_keys(table):
     return {key + ("" if meta["required"] else "?"): meta["unit"] for key, meta in table.items()}
 
 
+#: The file-only key ``tractive_effort`` of ``[adhesion]``, a form of μ0 (eq. 1: μ0 = F_k0/T0,
+#: :func:`~railstoch.parameters.adhesion_coefficient_from_tractive_effort`), no field of
+#: :class:`~railstoch.Adhesion`: its unit and its entry in the scenario reference, after μ0's.
+TRACTIVE_EFFORT = {"unit": "N", "symbol": "F_{k0}",
+                   "description": r"of the wheelset (both wheels); then $\mu_0 = F_{k0}/T_0$ (eq. 1); exactly one of the two"}
+
 #: Units of every scenario key, by section; "?" marks an optional key. Every section is
 #: derived from declarations: the parameter classes (railstoch.parameters), the fatigue
 #: classes Shaft, SNCurve and DutyCycle (railstoch.fatigue), and the declared tables of
@@ -94,7 +100,7 @@ SCHEMA = {
     # weight on the wheelset: both are optional in the file, though required in Adhesion;
     # the creep slope β is required by the paper's law only (checked in parse_scenario).
     "adhesion": parameter_keys(Adhesion, optional=("adhesion_coefficient", "static_wheel_load", "creep_slope"),
-                               extra={"adhesion_coefficient": {"tractive_effort?": "N"}}),
+                               extra={"adhesion_coefficient": {"tractive_effort?": TRACTIVE_EFFORT["unit"]}}),
     "analysis": declared_keys(ANALYSIS_KEYS),
     # N_ref has a default in SNCurve (2·10⁶), but a scenario file states the whole S–N curve
     # (docs/fatigue.md): there it is required.
@@ -142,7 +148,8 @@ def bounds_table():
 
 def reference_rows(section):
     """The rows of the key table of the scenario reference for ``section``, from the declarations
-    of its keys (``[irregularity]``, ``[analysis]`` in ``docs/scenario.md``; ``[shaft]`` and
+    of its keys (``[vehicle]``, ``[track]``, ``[irregularity]``, ``[drive]``, ``[adhesion]`` with
+    its file-only ``tractive_effort`` and ``[analysis]`` in ``docs/scenario.md``; ``[shaft]`` and
     ``[duty]`` in ``docs/fatigue.md``).
 
     Examples
@@ -150,7 +157,13 @@ def reference_rows(section):
     >>> print(reference_rows("duty").splitlines()[0])
     | `[duty]` | `speeds` | $v_i$ | m/s | non-empty list, each > 0 |
     """
-    return _reference_rows(section, DECLARATIONS[section])
+    table = DECLARATIONS[section]
+    if section == "adhesion":
+        keys = list(table)
+        at = keys.index("adhesion_coefficient") + 1
+        table = {key: table[key] for key in keys[:at]} | {"tractive_effort": TRACTIVE_EFFORT} | {
+            key: table[key] for key in keys[at:]}
+    return _reference_rows(section, table)
 
 #: Sections that a scenario may leave out; without them the analysis is unchanged.
 OPTIONAL_SECTIONS = ("shaft", "duty")

@@ -125,7 +125,8 @@ def test_the_scenario_reference_names_every_key_with_the_unit_of_its_declaration
 def test_the_reference_rows_of_the_declared_sections_are_generated_from_the_declarations():
     from railstoch.scenario import reference_rows as generated
 
-    for page, sections in (("scenario.md", ("irregularity", "analysis")), ("fatigue.md", ("shaft", "duty"))):
+    for page, sections in (("scenario.md", ("vehicle", "track", "irregularity", "drive", "adhesion", "analysis")),
+                           ("fatigue.md", ("shaft", "duty"))):
         text = (DOCS / page).read_text(encoding="utf-8")
         for section in sections:
             assert generated(section) in text, (
