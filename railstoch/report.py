@@ -322,7 +322,7 @@ def psd_figure(scenario, speeds, *, per="rad"):
             ax.legend(fontsize=8)
     if many:
         bar = fig.colorbar(mpl.cm.ScalarMappable(norm=norm, cmap=cmap), ax=[ax_t, ax_m], shrink=0.8)
-        bar.set_label("speed v [m/s]")
+        bar.set_label(axis_label("speed"))
     fig.suptitle(f"Output PSDs, spectrum {scenario.irregularity.name}; axis cropped to the band carrying "
                  f"{100 * (1 - 2 * _CROP_TAIL):g} % of each finite variance", fontsize="medium")
     return fig

@@ -53,3 +53,44 @@ def test_the_outputs_of_the_built_in_models_and_the_fatigue_results_carry_the_re
     shared = set(FATIGUE_UNITS) & set(quantities.RESULT_UNITS)
     assert shared == {"speed", "sigma_M", "upcrossing_rate"}  # the per-speed analysis fields a fatigue row repeats
     assert all(FATIGUE_UNITS[name] == quantities.RESULT_UNITS[name] for name in shared)
+
+
+def test_no_module_spells_an_axis_label_of_the_registry_by_hand():
+    """The axis labels of the result fields come from quantities.axis_label. A broader test
+    (every bracketed unit literal outside the declarations) is not made: railstoch's messages,
+    help texts and printed lines rightly write units beside numbers ("at 20 [m/s]", over a
+    hundred of them), which no syntactic rule tells apart from a hand-copied table entry. A
+    string that equals a registry label exactly is such a copy, without false positives."""
+    import ast
+
+    labels = {quantities.axis_label(name): name for name in quantities.RESULTS}
+    copies = []
+    for path in sorted((Path(rs.__file__).parent).rglob("*.py")):
+        if path.name == "quantities.py":
+            continue
+        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+            if isinstance(node, ast.Constant) and isinstance(node.value, str) and node.value in labels:
+                copies.append(f"{path.name}:{node.lineno}: {node.value!r} is axis_label({labels[node.value]!r})")
+    assert copies == []
+    assert quantities.axis_label("sigma_M") == "σ_M [N m]"  # heading and unit of RESULTS["sigma_M"]
+
+
+def test_every_column_of_a_study_carries_the_unit_of_its_declaration(default):
+    """A study's columns: the fields by study_fields, the σ of a signal and of its rate by the
+    signal's unit, the rest by the result fields and the study columns of the registry."""
+    res = rs.evaluate(default, {"speed": [10.0, 30.0], "track.stiffness": [8e7, 1.2e8]},
+                      outputs=("M", "T", "F_k", "du"), derivative_outputs=("M",))
+    fields = rs.study_fields(default)
+    for name, unit in res.units.items():
+        if name in fields:
+            want = fields[name]
+        elif name.startswith("sigma_rate_"):
+            want = quantities.SIGNAL_UNITS[name.removeprefix("sigma_rate_")] + "/s"
+        elif name.startswith("sigma_"):
+            want = quantities.SIGNAL_UNITS[name.removeprefix("sigma_")]
+        elif name in quantities.RESULT_UNITS:
+            want = quantities.RESULT_UNITS[name]
+        else:
+            want = quantities.STUDY_COLUMNS[name][0]
+        assert unit == want, name
+    assert set(res.units) >= {"unloading_ratio", *quantities.STUDY_COLUMNS}  # σ_T asked: 3σ_T/T0 too

@@ -97,6 +97,7 @@ def test_a_fixed_statespace_drive_gives_the_built_in_numbers():
         # StateSpace): different polynomial coefficients, rounded differently; 1e-9 as above.
         np.testing.assert_allclose(res[f"sigma_{y}"], built_in[f"sigma_{y}"], rtol=1e-9, atol=0)
     assert res.units["sigma_M"] == "N m"  # the signal contract's unit, a StateSpace has none
+    assert res.units == built_in.units  # every signal of the contract by its registry unit (σ_F_k [N], …)
     # A fixed block has no parameters to vary: the scenario's drive fields are not study fields.
     with pytest.raises(rs.ParameterError, match=r"unknown study field 'drive.shaft_stiffness'"):
         rs.evaluate(sc, {"speed": speeds, "drive.shaft_stiffness": 2e6}, drive=fixed)

@@ -20,6 +20,7 @@ from .._validate import positive
 from ..covariance import covariance
 from ..fatigue import FATIGUE_METHODS, FATIGUE_UNITS, fatigue_psd_grid, scenario_fatigue
 from ..parameters import scenario_plausibility
+from ..quantities import axis_label
 from ..simulation import default_time_step, simulate
 from ..system import track_vehicle_system
 from ._common import add_force_argument, add_scenario_argument, parse_speeds, scenario_from
@@ -189,7 +190,7 @@ def damage_rate_figure(result):
             continue
         ax.plot(speeds, [np.nan if v is None else v for v in values], marker=marker, label=_LABELS[m])
     ax.set_yscale("log")
-    ax.set_xlabel("speed v [m/s]")
+    ax.set_xlabel(axis_label("speed"))
     ax.set_ylabel("damage rate [1/s]")
     ax.set_title("Fatigue damage rate of the random load (Miner)", fontsize="medium")
     ax.grid(True, which="both", alpha=0.3)

@@ -9,6 +9,7 @@ import numpy as np
 from .._output import staged_directory, write_stdout
 from .._validate import positive
 from ..parameters import scenario_plausibility
+from ..quantities import axis_label
 from ..report import ReportError, _figure, check_report_directory
 from ..sensitivity import sensitivity
 from ._common import add_force_argument, add_scenario_argument, parse_speeds, scenario_from
@@ -119,7 +120,7 @@ def speed_figure(result, top=TOP_PARAMETERS):
         ax_d.plot(result.speeds, result.elasticity_dynamic_factor[:, j], style, ms=3)
     ax_s.set_ylabel("(θ/σ_M) ∂σ_M/∂θ [-]")
     ax_d.set_ylabel("(θ/d) ∂d/∂θ [-]")
-    ax_d.set_xlabel("speed v [m/s]")
+    ax_d.set_xlabel(axis_label("speed"))
     ax_s.set_title("Elasticities of σ_M against speed")
     ax_d.set_title(f"Elasticities of the dynamic factor d = 1 + {result.k:g}σ_M/M0")
     ax_s.legend(fontsize=7, ncol=2)
