@@ -39,7 +39,7 @@ from ._study_fields import case_scenario, study_fields
 from ._study_result import StudyResult
 from ._validate import numerical_guard
 from .loads import UNLOADING_SIGMAS, level
-from .quantities import OUTPUT_UNITS, RESULT_UNITS
+from .quantities import OUTPUT_UNITS, column_unit
 
 __all__ = ["BogieEngine", "evaluate_chunk"]
 
@@ -151,39 +151,40 @@ class BogieEngine:
             rate = {s: np.sqrt(res.dvar[:, j]) for s, j in index.items()}
         shaft = [f"M_{i + 1}" for i in range(self.n)]
         worst = np.max([sigma[s] for s in shaft], axis=0)
-        columns["sigma_M"], units["sigma_M"] = np.where(stable, worst, np.nan), RESULT_UNITS["sigma_M"]
+        columns["sigma_M"], units["sigma_M"] = np.where(stable, worst, np.nan), column_unit("sigma_M")
         for column, signal, unit, derivative in self.columns:
             columns[column] = np.where(stable, (rate if derivative else sigma)[signal], np.nan)
             units[column] = unit
         if self.n >= 2:
             with np.errstate(invalid="ignore", divide="ignore"):
                 corr = res.cov[:, index["M_1"], index["M_2"]] / (sigma["M_1"] * sigma["M_2"])
-            columns["corr_M_1_M_2"], units["corr_M_1_M_2"] = np.where(stable, corr, np.nan), "-"
+            columns["corr_M_1_M_2"], units["corr_M_1_M_2"] = np.where(stable, corr, np.nan), column_unit("corr_M_1_M_2")
         p = {name: np.broadcast_to(arrays[name] if name in arrays else _field(self.scenario, name), (count,))
              for name in ("vehicle.wheel_radius", "adhesion.adhesion_coefficient", "adhesion.static_wheel_load")}
         m0 = p["vehicle.wheel_radius"] * p["adhesion.adhesion_coefficient"] * p["adhesion.static_wheel_load"]
-        columns["mean_shaft_torque"], units["mean_shaft_torque"] = m0, RESULT_UNITS["mean_shaft_torque"]
-        columns["dynamic_factor"], units["dynamic_factor"] = 1.0 + k * columns["sigma_M"] / np.abs(m0), "-"
+        columns["mean_shaft_torque"], units["mean_shaft_torque"] = m0, column_unit("mean_shaft_torque")
+        columns["dynamic_factor"] = 1.0 + k * columns["sigma_M"] / np.abs(m0)
+        units["dynamic_factor"] = column_unit("dynamic_factor")
         for i in range(self.n):
             columns[f"dynamic_factor_{i + 1}"] = 1.0 + k * columns[f"sigma_M_{i + 1}"] / np.abs(m0)
-            units[f"dynamic_factor_{i + 1}"] = "-"
-        columns["stable"], units["stable"] = stable, ""
+            units[f"dynamic_factor_{i + 1}"] = column_unit("dynamic_factor")
+        columns["stable"], units["stable"] = stable, column_unit("stable")
         max_re = res.max_real_eigenvalue if margins else np.where(stable, np.nan, res.max_real_eigenvalue)
-        columns["max_real_eigenvalue"], units["max_real_eigenvalue"] = max_re, "1/s"
+        columns["max_real_eigenvalue"], units["max_real_eigenvalue"] = max_re, column_unit("max_real_eigenvalue")
         columns["status"] = np.where(stable, np.where(res.inaccurate, "inaccurate", "ok"), "unstable")
-        units["status"] = ""
+        units["status"] = column_unit("status")
         if "T" in self.outputs:
             # 3σ_T/T0 [-] of the wheelset nearest to unloading (inf with rigid contact, σ_T = inf)
             worst_t = np.max([columns[f"sigma_T_{i + 1}"] for i in range(self.n)], axis=0)
             columns["unloading_ratio"] = UNLOADING_SIGMAS * worst_t / p["adhesion.static_wheel_load"]
-            units["unloading_ratio"] = "-"
+            units["unloading_ratio"] = column_unit("unloading_ratio")
         route = np.where(res.exact, "lyapunov", "batched").astype("<U8")
-        columns["route"], units["route"] = route, ""
+        columns["route"], units["route"] = route, column_unit("route")
         asked = [index[signal] for _, signal, _, _ in self.columns]
         # the estimate is of the variances: half of it is that of σ
         error = 0.5 * np.max(res.estimate[:, asked], axis=1)
         columns["error_estimate"] = np.where((route == "batched") & stable, error, np.nan)
-        units["error_estimate"] = "-"
+        units["error_estimate"] = column_unit("error_estimate")
         return StudyResult(columns, units)
 
 

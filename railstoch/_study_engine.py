@@ -25,7 +25,7 @@ from . import vertical as _vertical
 from ._errors import AccuracyError, ParameterError, SignalError, StabilityError
 from ._study_fields import OUTPUT_UNITS, _base_values, case_scenario, study_fields
 from .mechanics import BlockModel, statespace_matrices
-from .quantities import RESULT_UNITS, SIGNAL_UNITS, STUDY_COLUMNS
+from .quantities import SIGNAL_UNITS, column_unit
 from ._study_result import StudyResult
 from .covariance import STABILITY_RTOL, covariance
 from .loads import UNLOADING_SIGMAS, level
@@ -967,13 +967,6 @@ def _evaluate_block(engine, arrays, k, margins, prepared=None):
     columns["error_estimate"] = np.where(route == "batched", error, np.nan)
     units.update((name, column_unit(name)) for name in columns if name not in units)
     return StudyResult(columns, units)
-
-
-def column_unit(name):
-    """The unit of a column of a study's table that is neither a study field nor a σ: a result
-    field's (:data:`~railstoch.quantities.RESULTS`) or a study column's
-    (:data:`~railstoch.quantities.STUDY_COLUMNS`)."""
-    return RESULT_UNITS[name] if name in RESULT_UNITS else STUDY_COLUMNS[name][0]
 
 
 def evaluate_chunk(grid, start, stop, *, outputs=("M",), k=3.0, derivative_outputs=(), margins=True):

@@ -17,7 +17,7 @@ text column by its bare name.
 from __future__ import annotations
 
 __all__ = ["CONTROL_SIGNALS", "OUTPUT_UNITS", "RENAMED_RESULTS", "RESULTS", "RESULT_HEADINGS", "RESULT_UNITS",
-           "SIGNALS", "SIGNAL_UNITS", "STUDY_COLUMNS", "axis_label", "csv_header"]
+           "SIGNALS", "SIGNAL_UNITS", "STUDY_COLUMNS", "axis_label", "column_unit", "csv_header"]
 
 #: The signals of the railstoch signal contract: name → (unit, description).
 SIGNALS = {
@@ -78,6 +78,7 @@ STUDY_COLUMNS = {
     "status": ("", "ok, inaccurate or unstable"),
     "route": ("", "the numerical route of the case: batched or lyapunov"),
     "error_estimate": ("-", "estimated relative error of the fast route's σ"),
+    "corr_M_1_M_2": ("-", "correlation coefficient of the shaft torques of the first two wheelsets of a bogie"),
 }
 
 #: Former names of result fields, kept as deprecated attribute aliases of
@@ -103,6 +104,18 @@ def csv_header(name, unit):
     'M [N m]'
     """
     return f"{name} [{unit}]" if unit else name
+
+
+def column_unit(name):
+    """The unit of a column of a study's table that is neither a study field nor a σ: that of a
+    result field (:data:`RESULTS`) or of a study column (:data:`STUDY_COLUMNS`).
+
+    Examples
+    --------
+    >>> column_unit("mean_shaft_torque"), column_unit("max_real_eigenvalue"), column_unit("status")
+    ('N m', '1/s', '')
+    """
+    return RESULT_UNITS[name] if name in RESULT_UNITS else STUDY_COLUMNS[name][0]
 
 
 def axis_label(name):

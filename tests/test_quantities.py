@@ -6,6 +6,8 @@ from __future__ import annotations
 import re
 from pathlib import Path
 
+import pytest
+
 import railstoch as rs
 from railstoch import quantities
 
@@ -75,13 +77,19 @@ def test_no_module_spells_an_axis_label_of_the_registry_by_hand():
     assert quantities.axis_label("sigma_M") == "σ_M [N m]"  # heading and unit of RESULTS["sigma_M"]
 
 
-def test_every_column_of_a_study_carries_the_unit_of_its_declaration(default):
+@pytest.mark.parametrize("bogie", [False, True])
+def test_every_column_of_a_study_carries_the_unit_of_its_declaration(default, bogie):
     """A study's columns: the fields by study_fields, the σ of a signal and of its rate by the
-    signal's unit, the rest by the result fields and the study columns of the registry."""
-    res = rs.evaluate(default, {"speed": [10.0, 30.0], "track.stiffness": [8e7, 1.2e8]},
+    signal's unit, the rest by the result fields and the study columns of the registry; a
+    bogie's per-wheelset columns (``sigma_M_2``, ``dynamic_factor_1``) by those of their stem."""
+    scenario = default.replace(bogie=rs.Bogie(2, 2.6, 3000.0, 2500.0, 1.2e6, 3.0e4)) if bogie else default
+    res = rs.evaluate(scenario, {"speed": [10.0, 30.0], "track.stiffness": [8e7, 1.2e8]},
                       outputs=("M", "T", "F_k", "du"), derivative_outputs=("M",))
-    fields = rs.study_fields(default)
+    fields = rs.study_fields(scenario)
     for name, unit in res.units.items():
+        stem, _, number = name.rpartition("_")
+        if bogie and number.isdigit() and name != "corr_M_1_M_2":
+            name = stem  # the column of one wheelset
         if name in fields:
             want = fields[name]
         elif name.startswith("sigma_rate_"):
@@ -93,4 +101,5 @@ def test_every_column_of_a_study_carries_the_unit_of_its_declaration(default):
         else:
             want = quantities.STUDY_COLUMNS[name][0]
         assert unit == want, name
-    assert set(res.units) >= {"unloading_ratio", *quantities.STUDY_COLUMNS}  # σ_T asked: 3σ_T/T0 too
+    shared = set(quantities.STUDY_COLUMNS) - ({"corr_M_1_M_2"} if not bogie else set())  # a bogie's only
+    assert set(res.units) >= {"unloading_ratio", *shared}  # σ_T asked: 3σ_T/T0 too
