@@ -764,7 +764,7 @@ def _covariance(system, outputs, noise_intensity, delays, rtol):
     a, b, c, d = (np.asarray(m, dtype=float) for m in (system.A, system.B, system.C, system.D))
     c, d = c.take(rows, axis=0), d.take(rows, axis=0)
     _check_finite(system, a, b, c, d)
-    n_out, n = len(rows), a.shape[0]
+    n = a.shape[0]
     w = noise.intensity
     groups = _ONE_GROUP if delays is None else noise.groups()  # no delays: one group of every input
     if discrete:

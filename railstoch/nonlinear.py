@@ -92,7 +92,7 @@ import scipy.linalg
 import scipy.signal
 
 from ._errors import ParameterError, SignalError
-from ._validate import (count, guarded, instance, names_argument, nonnegative, numerical_guard, positive,
+from ._validate import (count, guarded, instance, names_argument, nonnegative, positive,
                         scenario_argument, shown)
 from ._warnings import RailstochWarning, UnloadingWarning
 from .adhesion import adhesion_optimum, contact_factor, creep_force, law_name, linearisation, operating_point

@@ -6,8 +6,6 @@ Filon quadrature (the oscillating phase e^{-iωΔ} integrated exactly against a 
 interpolant of the smooth factor), and against physical limits.
 """
 
-import math
-
 import numpy as np
 import pytest
 import scipy.special

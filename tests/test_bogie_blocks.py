@@ -8,15 +8,13 @@ in test_bogie_study.py: the exact route is accurate to its rtol 1e-8 on σ² (5e
 route to its guard, 5e-10 on σ; a user's block changes neither bound (the same routes on its matrices).
 """
 
-import dataclasses
-
 import numpy as np
 import pytest
 
 import railstoch as rs
 from conftest import with_hertz
 from railstoch.drive import drive_matrices
-from test_bogie_study import BO, SIGMA_RTOL, bogie_scenario
+from test_bogie_study import SIGMA_RTOL, bogie_scenario
 from test_user_blocks import GEARED, three_inertia_drive, DEFAULTS, UNITS
 
 
