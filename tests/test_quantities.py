@@ -6,6 +6,8 @@ from __future__ import annotations
 import re
 from pathlib import Path
 
+import pytest
+
 import railstoch as rs
 from railstoch import quantities
 
@@ -32,7 +34,8 @@ def test_every_unit_table_is_derived_from_the_registry():
     assert simulation.SIGNAL_UNITS is quantities.SIGNAL_UNITS
     assert study.OUTPUT_UNITS is quantities.OUTPUT_UNITS
     assert rs.RESULT_UNITS is quantities.RESULT_UNITS
-    assert set(quantities.OUTPUT_UNITS) == set(quantities.SIGNALS) - {"w"}  # every output but the noise
+    # every output of the built-in cascade but the noise (the motor-input drive's signals are no study output)
+    assert set(quantities.OUTPUT_UNITS) == set(quantities.SIGNALS) - {"w"} - set(quantities.CONTROL_SIGNALS)
     # every σ of a result is named sigma_<signal> with the signal's unit
     for name, unit in quantities.RESULT_UNITS.items():
         if name.startswith("sigma_"):
@@ -52,3 +55,51 @@ def test_the_outputs_of_the_built_in_models_and_the_fatigue_results_carry_the_re
     shared = set(FATIGUE_UNITS) & set(quantities.RESULT_UNITS)
     assert shared == {"speed", "sigma_M", "upcrossing_rate"}  # the per-speed analysis fields a fatigue row repeats
     assert all(FATIGUE_UNITS[name] == quantities.RESULT_UNITS[name] for name in shared)
+
+
+def test_no_module_spells_an_axis_label_of_the_registry_by_hand():
+    """The axis labels of the result fields come from quantities.axis_label. A broader test
+    (every bracketed unit literal outside the declarations) is not made: railstoch's messages,
+    help texts and printed lines rightly write units beside numbers ("at 20 [m/s]", over a
+    hundred of them), which no syntactic rule tells apart from a hand-copied table entry. A
+    string that equals a registry label exactly is such a copy, without false positives."""
+    import ast
+
+    labels = {quantities.axis_label(name): name for name in quantities.RESULTS}
+    copies = []
+    for path in sorted((Path(rs.__file__).parent).rglob("*.py")):
+        if path.name == "quantities.py":
+            continue
+        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+            if isinstance(node, ast.Constant) and isinstance(node.value, str) and node.value in labels:
+                copies.append(f"{path.name}:{node.lineno}: {node.value!r} is axis_label({labels[node.value]!r})")
+    assert copies == []
+    assert quantities.axis_label("sigma_M") == "σ_M [N m]"  # heading and unit of RESULTS["sigma_M"]
+
+
+@pytest.mark.parametrize("bogie", [False, True])
+def test_every_column_of_a_study_carries_the_unit_of_its_declaration(default, bogie):
+    """A study's columns: the fields by study_fields, the σ of a signal and of its rate by the
+    signal's unit, the rest by the result fields and the study columns of the registry; a
+    bogie's per-wheelset columns (``sigma_M_2``, ``dynamic_factor_1``) by those of their stem."""
+    scenario = default.replace(bogie=rs.Bogie(2, 2.6, 3000.0, 2500.0, 1.2e6, 3.0e4)) if bogie else default
+    res = rs.evaluate(scenario, {"speed": [10.0, 30.0], "track.stiffness": [8e7, 1.2e8]},
+                      outputs=("M", "T", "F_k", "du"), derivative_outputs=("M",))
+    fields = rs.study_fields(scenario)
+    for name, unit in res.units.items():
+        stem, _, number = name.rpartition("_")
+        if bogie and number.isdigit() and name != "corr_M_1_M_2":
+            name = stem  # the column of one wheelset
+        if name in fields:
+            want = fields[name]
+        elif name.startswith("sigma_rate_"):
+            want = quantities.SIGNAL_UNITS[name.removeprefix("sigma_rate_")] + "/s"
+        elif name.startswith("sigma_"):
+            want = quantities.SIGNAL_UNITS[name.removeprefix("sigma_")]
+        elif name in quantities.RESULT_UNITS:
+            want = quantities.RESULT_UNITS[name]
+        else:
+            want = quantities.STUDY_COLUMNS[name][0]
+        assert unit == want, name
+    shared = set(quantities.STUDY_COLUMNS) - ({"corr_M_1_M_2"} if not bogie else set())  # a bogie's only
+    assert set(res.units) >= {"unloading_ratio", *shared}  # σ_T asked: 3σ_T/T0 too
