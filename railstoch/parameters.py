@@ -436,7 +436,7 @@ class Track:
     contact_stiffness: float | None = _quantity(
         "N/m", positive, (1.4e9, 2.8e9),
         "domain notes: ≈ 1.4 GN/m per wheel at 100 kN; the two wheels of a wheelset in parallel, 2.8 GN/m",
-        hard=(1.4e5, None), default=None, symbol="k_H",
+        hard=(1.4e5, 1e17), default=None, symbol="k_H",
         description="*optional*: linearised Hertz spring of the wheelset, both wheels in parallel (twice the "
                     "per-wheel value of most tables); absent: rigid contact")
 
