@@ -466,6 +466,14 @@ def test_the_optimum_is_checked_at_the_speeds_analysed(tmp_path, capsys):
         assert main(["sensitivity", str(path), "--speeds", "10,40"]) == 2
         out, err = capsys.readouterr()
         assert out == "" and len(err.strip().splitlines()) == 1 and "adhesion optimum" in err
+        # sweep and simulate likewise: the speeds they run at, not the file's list
+        assert main(["sweep", str(path), "--speeds", "10,20", "--vary", "drive.shaft_stiffness=2e6,3e6",
+                     "--out", str(tmp_path / "sweep")]) == 0
+        assert main(["simulate", str(path), "--speed", "20", "--duration", "0.5", "--out", str(tmp_path / "sim")]) == 0
+        capsys.readouterr()
+        assert main(["simulate", str(path), "--speed", "40", "--duration", "0.5", "--out", str(tmp_path / "s40")]) == 2
+        out, err = capsys.readouterr()
+        assert out == "" and len(err.strip().splitlines()) == 1 and "adhesion optimum" in err
 
 
 # -- a traction controller closed around the drive ------------------------------------------------

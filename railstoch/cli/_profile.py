@@ -52,7 +52,7 @@ def simulate_profile(args):
         if value is not None:
             raise ParameterError(f"`{option}` does not go with `--profile`: the record sets the time axis "
                                  "(t = x/v [s], duration = length/speed) and there is no random seed")
-    scenario = scenario_from(args)
+    scenario = scenario_from(args, (check_speed("speed", args.speed),))  # checked at the speed simulated
     if getattr(scenario, "bogie", None) is not None:
         raise ParameterError(f"`--profile` drives the single-wheelset model; {scenario.source} has a [bogie] "
                              "section, which a measured record does not drive yet (remove it for the record)")

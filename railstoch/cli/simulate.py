@@ -161,7 +161,7 @@ def run(args):
         return simulate_profile(args)
     if args.duration is None:
         raise ParameterError("`--duration` [s] is required (or `--profile` CSV, whose length sets it)")
-    scenario = scenario_from(args)
+    scenario = scenario_from(args, (check_speed("speed", args.speed),))  # checked at the speed simulated
     if scenario.bogie is not None:
         from ._bogie import run_simulate  # imported here: _bogie imports this module
 
@@ -316,7 +316,7 @@ def run_nonlinear(args):
         raise ParameterError("--outputs is not for --nonlinear: nonlinear.csv has its own columns")
     if args.duration is None:
         raise ParameterError("`--duration` [s] is required")
-    scenario = scenario_from(args)
+    scenario = scenario_from(args, (check_speed("speed", args.speed),))  # checked at the speed simulated
     if scenario.bogie is not None:
         raise ParameterError("--nonlinear drives one wheelset; the scenario has a [bogie] section")
     speed = check_speed("speed", args.speed)

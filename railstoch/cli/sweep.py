@@ -182,8 +182,8 @@ def _tagged(part, labels):
 
 def run(args):
     categorical, numeric = split_vary(args.vary)
-    the_bases = bases(args.scenarios, categorical)
     speeds = parse_speeds(args.speeds) if args.speeds is not None else None
+    the_bases = bases(args.scenarios, categorical, speeds)  # a file's speeds that --speeds replaces are not checked
     if len(the_bases) == 1 and not categorical and the_bases[0].scenario.bogie is not None:
         scenario = the_bases[0].scenario
         return run_sweep(args, scenario, speeds if speeds is not None else scenario.speeds)
