@@ -53,6 +53,7 @@ import control as ct
 import numpy as np
 
 from . import adhesion as adhesion_laws
+from ._warnings import RailstochWarning
 from . import drive as _drive
 from . import vertical as _vertical
 from ._batched import _block, block_statespace
@@ -348,6 +349,8 @@ def parts_for(scenario, bogie=None, vertical=None, drive=None):
     if vertical is not None or drive is not None:
         if bogie is not None:
             raise ParameterError("sensitivity takes a user's `vertical` or `drive` block or a `bogie`, not both")
+        if drive is not None and (message := adhesion_laws.replaced_law_message(scenario.adhesion)):
+            warnings.warn(message, RailstochWarning, stacklevel=5)
         return Parts(scenario, hertz, vertical, drive)
     if not adhesion_laws.speed_dependent(scenario.adhesion) or bogie is not None:
         return None  # (a bogie's drive takes the law per speed in railstoch.sensitivity._bogie_build)

@@ -15,6 +15,7 @@ import copy
 import functools
 import math
 import numbers
+import warnings
 
 import control as ct
 import numpy as np
@@ -22,6 +23,7 @@ import numpy as np
 from . import _batched
 from . import adhesion as adhesion_laws
 from . import vertical as _vertical
+from ._warnings import RailstochWarning
 from ._errors import AccuracyError, ParameterError, SignalError, StabilityError
 from ._study_fields import OUTPUT_UNITS, _base_values, case_scenario, study_fields
 from .mechanics import BlockModel, statespace_matrices
@@ -438,6 +440,8 @@ def engine_for(scenario, outputs, derivative_outputs, *, vertical=None, drive=No
     """The :class:`_Engine` of a scenario and outputs: the cached one of its structure, with the
     scenario's own values (a shallow copy; the blocks and their memos are shared)."""
     base = _base_values(scenario, vertical=vertical, drive=drive)
+    if drive is not None and (message := adhesion_laws.replaced_law_message(scenario.adhesion)):
+        warnings.warn(message, RailstochWarning, stacklevel=4)
     key = (scenario.irregularity, tuple((name, value) for name, value in base.items() if not _numeric(value)),
            drive_depends_on_speed(scenario), adhesion_laws.law_name(scenario.adhesion),
            tuple(outputs), tuple(derivative_outputs), id(vertical), id(drive))

@@ -174,6 +174,28 @@ def law_name(adhesion):
     return getattr(adhesion, "law", None) or "constant"
 
 
+def replaced_law_message(adhesion):
+    """The warning for a user's drive block under a scenario whose creep law is not the paper's
+    (or has a relaxation length), or ``None``: the block replaces the drive and with it the creep
+    law, whose per-speed linearisation it does not receive (its links read the fields as they are,
+    e.g. ``adhesion.creep_slope``, 0 [s/m] when a law file leaves it out).
+
+    Examples
+    --------
+    >>> from railstoch import default_scenario
+    >>> replaced_law_message(default_scenario().adhesion) is None
+    True
+    """
+    if not speed_dependent(adhesion):
+        return None
+    relaxation = getattr(adhesion, "relaxation_length", None)
+    law = f"creep law {law_name(adhesion)!r}" + (f" with relaxation_length {relaxation:g} [m]" if relaxation else "")
+    return (f"the scenario's {law} does not enter a user's drive block: the block replaces the drive and its "
+            f"creep law (its parameters read the fields as they are, adhesion.creep_slope = "
+            f"{adhesion.creep_slope:g} [s/m]); write the law's linearisation into the block (a parameter linked "
+            "to 'speed') or use the built-in drive")
+
+
 def speed_dependent(adhesion):
     """Whether the linearised drive depends on the running speed: a law other than the
     paper's constant one, or a creep relaxation length.

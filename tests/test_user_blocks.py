@@ -3,6 +3,8 @@
 import types
 
 import control as ct
+import warnings
+
 import numpy as np
 import pytest
 
@@ -262,7 +264,14 @@ def test_a_users_drive_that_follows_the_creep_slope_varies_it_under_any_scenario
                                                           "creep_stiffness": 3.6e7}))
     assert "adhesion.creep_slope" not in rs.study_fields(kalker)  # the built-in drive ignores β there
     assert "adhesion.creep_slope" in rs.study_fields(kalker, drive=GEARED)
-    res = rs.evaluate(kalker, {"speed": [20.0, 20.0], "adhesion.creep_slope": [1.0, 3.0]}, drive=GEARED)
+    # ... and says so: the law's linearisation does not reach the block
+    with pytest.warns(rs.RailstochWarning, match=r"creep law 'kalker' does not enter a user's drive block"):
+        res = rs.evaluate(kalker, {"speed": [20.0, 20.0], "adhesion.creep_slope": [1.0, 3.0]}, drive=GEARED)
+    with pytest.warns(rs.RailstochWarning, match=r"creep law 'kalker' does not enter"):
+        rs.sensitivity(kalker, [20.0], drive=GEARED)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", rs.RailstochWarning)
+        rs.evaluate(sc, {"speed": [20.0]}, drive=GEARED)  # under the paper's law: nothing to say
     for beta, sigma in zip([1.0, 3.0], res["sigma_M"]):
         ref = rs.evaluate(sc, {"speed": [20.0], "adhesion.creep_slope": [beta]}, drive=GEARED)["sigma_M"][0]
         assert sigma == pytest.approx(ref, rel=1e-9)  # the same block and β: the fast route's accuracy
