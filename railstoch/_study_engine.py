@@ -894,6 +894,14 @@ BATCH = 4096
 
 
 def _evaluate_arrays(engine, arrays, k, margins=False):
+    # Extreme parameters (a user's stiffness of 1e200 [N m/rad]) over- or underflow intermediates:
+    # their non-finite results send the case to the exact route or to a one-line error, without a
+    # RuntimeWarning from every NumPy operation on the way.
+    with np.errstate(over="ignore", invalid="ignore", divide="ignore", under="ignore"):
+        return _evaluate_arrays_checked(engine, arrays, k, margins)
+
+
+def _evaluate_arrays_checked(engine, arrays, k, margins):
     n = len(arrays["speed"])
     prepared = engine.prepare(arrays)
     if n <= BATCH:

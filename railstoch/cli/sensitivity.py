@@ -7,7 +7,7 @@ import json
 import numpy as np
 
 from .._output import staged_directory, write_stdout
-from .._validate import positive
+from .._validate import count, positive
 from ..parameters import scenario_plausibility
 from ..quantities import axis_label
 from ..report import ReportError, _figure, check_report_directory
@@ -145,7 +145,7 @@ def run(args):
     scenario = scenario_from(args, given)  # a file's speeds that --speeds replaces are not checked
     speeds = given if given is not None else scenario.speeds
     k = positive("k", args.k, "-")
-    top = None if args.top is None else int(positive("top", args.top, "-"))
+    top = None if args.top is None else count("top", args.top, unit="parameters")
     if args.out is not None:
         check_report_directory(args.out, force=args.force)  # fail before the computation, not after it
     messages = scenario_plausibility(scenario, speeds)
