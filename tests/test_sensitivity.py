@@ -533,7 +533,7 @@ def test_cli_out_writes_the_figures_all_or_nothing(capsys, tmp_path):
 
 @pytest.mark.parametrize("argv, match", [
     (["--speeds", "0,10"], r"`speeds` must be > 0 \[m/s\]"),
-    (["--top", "0"], r"`top` must be > 0"),
+    (["--top", "0"], r"`top` must be an integer >= 1 \[parameters\], got 0"),
     (["--k", "-1"], r"`k` must be > 0"),
 ])
 def test_cli_user_errors_exit_2(capsys, argv, match):
