@@ -421,14 +421,23 @@ class Parts:
         vertical_outputs = self.vertical.outputs if self.vertical is not None else tuple(
             y for y, _ in _vertical.OUTPUTS)
         names = list(dict.fromkeys((*drive_outputs, *vertical_outputs, "u", "du")))
-        if isinstance(outputs, str):
-            outputs = (outputs,)
-        outputs = ("M",) if outputs is None else tuple(outputs)
-        if not outputs:
-            raise ParameterError("`outputs` must name at least one signal, e.g. ('M',) [N m]")
-        for y in outputs:
-            if y not in names:
-                raise ParameterError(f"unknown output {y!r}; available: {', '.join(names)}")
-        if len(set(outputs)) != len(outputs):
-            raise ParameterError(f"`outputs` must be distinct, got {list(outputs)}")
-        return outputs
+        return checked_outputs(("M",) if outputs is None else outputs, names)
+
+
+def checked_outputs(outputs, names):
+    """``outputs`` (a name or a sequence of names) as a tuple of distinct names among ``names``, or a
+    one-line ParameterError."""
+    if isinstance(outputs, str):
+        outputs = (outputs,)
+    try:
+        outputs = tuple(outputs)
+    except TypeError:
+        raise ParameterError(f"`outputs` must be a sequence of signal names, got {outputs!r}") from None
+    if not outputs:
+        raise ParameterError("`outputs` must name at least one signal, e.g. ('M',) [N m]")
+    for y in outputs:
+        if y not in names:
+            raise ParameterError(f"unknown output {y!r}; available: {', '.join(names)}")
+    if len(set(outputs)) != len(outputs):
+        raise ParameterError(f"`outputs` must be distinct, got {list(outputs)}")
+    return outputs

@@ -945,22 +945,8 @@ class SensitivityResult:
 
 
 def _outputs(outputs):
-    if isinstance(outputs, str):
-        outputs = (outputs,)
-    try:
-        outputs = tuple(outputs)
-    except TypeError:
-        raise ParameterError(f"`outputs` must be a sequence of signal names, got {outputs!r}") from None
     known = (*_drive.OUTPUTS, *_vertical.OUTPUTS)
-    names = [name for name, _ in known] + ["u", "du"]
-    if not outputs:
-        raise ParameterError("`outputs` must name at least one signal, e.g. ('M',) [N m]")
-    for y in outputs:
-        if y not in names:
-            raise ParameterError(f"unknown output {y!r}; available: {', '.join(names)}")
-    if len(set(outputs)) != len(outputs):
-        raise ParameterError(f"`outputs` must be distinct, got {list(outputs)}")
-    return outputs
+    return _sensitivity_laws.checked_outputs(outputs, [name for name, _ in known] + ["u", "du"])
 
 
 @guarded("the sensitivities of the scenario")

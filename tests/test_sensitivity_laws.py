@@ -13,7 +13,7 @@ import railstoch as rs
 from railstoch import adhesion as laws
 from railstoch import _sensitivity_laws as sl
 from railstoch.drive import drive_matrices
-from railstoch.mechanics import stack_matrix, state_matrices
+from railstoch.mechanics import state_matrices
 from railstoch.sensitivity import _factored, _system, sensitivity, sensitivity_parameters
 from railstoch.vertical import vertical_matrices
 from conftest import with_hertz
@@ -376,30 +376,8 @@ def test_operating_point_beyond_the_optimum_is_one_clear_error():
 # -- a user's block ---------------------------------------------------------------------------------------
 
 
-def three_inertia_drive(th_m, th_g, thk, s1, k1, s2, k2, gamma, mu0, t0, beta, r):
-    r"""Motor, gear and wheelset discs referred to the axle (tests/test_user_blocks.py): coordinates
-    twist motor–gear θ1, twist gear–wheelset θ2 and the cyclic wheelset angle; five states."""
-    o = 0.0
-    return dict(
-        coordinates=("twist_1", "twist_2", "phi_k"), velocities=("dtwist_1", "dtwist_2", "omega_k"),
-        inputs=("T",), outputs=("M", "M_motor"), units=("N m", "N m"),
-        mass=stack_matrix([[th_m, th_m, th_m], [o, th_g, th_g], [o, o, thk]]),
-        damping=stack_matrix([[k1 - gamma, -gamma, -gamma], [-k1, k2, o], [o, -k2, t0 * beta * r**2]]),
-        stiffness=stack_matrix([[s1, o, o], [-s1, s2, o], [o, -s2, o]]),
-        input_matrix=stack_matrix([[o], [o], [-mu0 * r]]),
-        cq=stack_matrix([[o, s2, o], [s1, o, o]]),
-        cv=stack_matrix([[o, o, o], [o, o, o]]),
-        ca=stack_matrix([[o, o, o], [o, o, o]]),
-        feedthrough=stack_matrix([[o], [o]]),
-    )
-
-
-DEFAULTS = {"th_m": 300.0, "th_g": 120.0, "thk": 250.0, "s1": 4e6, "k1": 400.0, "s2": 2e6, "k2": 300.0,
-            "gamma": -2000.0, "mu0": "adhesion.adhesion_coefficient", "t0": "adhesion.static_wheel_load",
-            "beta": "adhesion.creep_slope", "r": "vehicle.wheel_radius"}
-UNITS = {"th_m": "kg m²", "th_g": "kg m²", "thk": "kg m²", "s1": "N m/rad", "k1": "N m s/rad", "s2": "N m/rad",
-         "k2": "N m s/rad", "gamma": "N m s/rad"}
-GEARED = rs.BlockModel(three_inertia_drive, DEFAULTS, units=UNITS, name="geared")
+# The five-state geared drive of tests/test_user_blocks.py (motor, gear and wheelset discs).
+from test_user_blocks import DEFAULTS, GEARED, UNITS, three_inertia_drive  # noqa: E402
 
 
 def _real_only(th_m, th_g, thk, s1, k1, s2, k2, gamma, mu0, t0, beta, r):
