@@ -14,9 +14,9 @@ from matplotlib.figure import Figure
 from .._bogie_analysis import analyze_bogie
 from .._bogie_report import write_bogie_report
 from .._bogie_simulation import bogie_realisation, bogie_step, sigma_tolerance
-from .._errors import ParameterError, RailstochError
+from .._errors import ParameterError
 from .._output import check_output_directory, staged_directory, write_stdout
-from .._validate import count, numerical_guard, positive, shown
+from .._validate import count, numerical_guard, positive
 from ..analysis import result_warnings
 from ..bogie import BOGIE_FIELDS as bogie_fields
 from ..bogie import bogie_delays, bogie_system
@@ -25,9 +25,9 @@ from ..parameters import check_speed, scenario_plausibility
 from ..quantities import SIGNAL_UNITS, axis_label, csv_header
 from ..report import check_report_directory
 from ..simulation import default_time_step, plot_realisation
-from ..study import CsvSink, case_scenario, make_grid, study_fields, study_warnings, sweep
+from ..study import CsvSink, case_scenario, make_grid, study_fields, study_warnings
 from ..study import unloading_text
-from ._common import parse_vary
+from ._common import parse_vary, run_sweep_call
 from ._warnings import emit, quiet
 from .analyze import format_table
 from .simulate import MAX_STEPS, _json_ready
@@ -153,18 +153,7 @@ def run_sweep(args, scenario, speeds):
                 for name, parts in collected.items():
                     parts.append(part[name])
 
-            try:
-                with quiet(messages):
-                    sweep(scenario, grid.axes[-1][1], dict(grid.axes[:-1]), outputs=outputs, k=args.k,
-                          chunk_size=args.chunk_size, progress=None, scheduler=args.scheduler, sink=sink,
-                          max_cases=limit)
-            except RailstochError:
-                raise
-            except (OSError, TimeoutError, ValueError, MemoryError) as exc:  # e.g. a port that is no scheduler's
-                if args.scheduler is None:
-                    raise
-                raise ParameterError(f"--scheduler {shown(args.scheduler)}: cannot use the Dask scheduler "
-                                     f"({type(exc).__name__}: {exc})") from None
+            run_sweep_call(scenario, grid.axes[-1][1], dict(grid.axes[:-1]), args, outputs, sink, limit, messages)
         data = {name: np.concatenate(parts) for name, parts in collected.items()}
         combos = total // len(speeds)
         axes = grid.axes[:-1]

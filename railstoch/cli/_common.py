@@ -6,10 +6,12 @@ import math
 
 import numpy as np
 
-from .._errors import ParameterError
+from .._errors import ParameterError, RailstochError
 from .._validate import positive, shown
 from ..quantities import csv_header  # noqa: F401 (the one CSV header style, here for the commands)
 from ..scenario import default_scenario, load_scenario
+from ..study import sweep
+from ._warnings import quiet
 
 
 #: Most values one ``--speeds`` or ``--vary`` range may hold [-].
@@ -122,3 +124,19 @@ def parse_vary(items, fields, unknown, *, refuse=None, validate=None):
         if validate is not None:
             validate(name, vary[name])
     return vary
+
+
+def run_sweep_call(scenario, speeds, vary, args, outputs, sink, limit, messages):
+    """:func:`railstoch.sweep` of a command's grid into ``sink`` (its warnings ``messages`` already
+    reported), a Dask scheduler that cannot be used being one line naming ``--scheduler``."""
+    try:
+        with quiet(messages):
+            sweep(scenario, speeds, vary, outputs=outputs, k=args.k, chunk_size=args.chunk_size, progress=None,
+                  scheduler=args.scheduler, sink=sink, max_cases=limit)
+    except RailstochError:
+        raise
+    except (OSError, TimeoutError, ValueError, MemoryError) as exc:  # e.g. a port that is no scheduler's
+        if args.scheduler is None:
+            raise
+        raise ParameterError(f"--scheduler {shown(args.scheduler)}: cannot use the Dask scheduler "
+                             f"({type(exc).__name__}: {exc})") from None

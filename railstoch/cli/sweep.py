@@ -14,18 +14,18 @@ import re
 import numpy as np
 from matplotlib.figure import Figure
 
-from .._errors import ParameterError, RailstochError
+from .._errors import ParameterError
 from .._validate import count, positive, shown
 from .._output import check_output_directory, staged_directory, write_stdout
 from .. import study
 from ..study import (OUTPUT_UNITS, CsvSink, StudyResult, _unknown_field, make_grid, study_fields, study_warnings,
-                     sweep, unloading_count, unloading_text)
+                     unloading_count, unloading_text)
 from ..quantities import axis_label
 from ._bogie import run_sweep
-from ._common import add_force_argument, parse_speeds
+from ._common import add_force_argument, parse_speeds, run_sweep_call
 from ._common import parse_vary as _parse_vary
 from ._compare import add_arguments as add_scenarios_argument, bases, split_vary
-from ._warnings import emit, quiet
+from ._warnings import emit
 
 #: At most this many curves are drawn one by one; above, the plot shows the envelope.
 MAX_CURVES = 12
@@ -235,18 +235,7 @@ def run(args):
                     inaccurate[0] += int(np.count_nonzero(part["status"] == "inaccurate"))
 
                 vary = dict(grid.axes[:-1])
-                try:
-                    with quiet(messages):
-                        sweep(base.scenario, grid.axes[-1][1], vary, outputs=outputs, k=args.k,
-                              chunk_size=args.chunk_size, progress=None, scheduler=args.scheduler, sink=sink,
-                              max_cases=limit)
-                except RailstochError:
-                    raise
-                except (OSError, TimeoutError, ValueError, MemoryError) as exc:  # e.g. a port that is no scheduler's
-                    if args.scheduler is None:
-                        raise
-                    raise ParameterError(f"--scheduler {shown(args.scheduler)}: cannot use the Dask scheduler "
-                                         f"({type(exc).__name__}: {exc})") from None
+                run_sweep_call(base.scenario, grid.axes[-1][1], vary, args, outputs, sink, limit, messages)
         first = the_bases[0].scenario
         source = (f"{first.source}, {first.irregularity.name}" if len(the_bases) == 1
                   else f"{len(the_bases)} scenarios compared")
