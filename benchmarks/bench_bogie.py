@@ -52,8 +52,8 @@ import warnings  # noqa: E402
 import numpy as np  # noqa: E402
 
 import railstoch as rs  # noqa: E402
-from railstoch.mechanics import stack_matrix  # noqa: E402
 
+from _models import GEARED  # noqa: E402
 from _timing import best_of  # noqa: E402
 
 SPEEDS = np.linspace(1.0, 100.0, 1000)
@@ -88,6 +88,19 @@ def per_speed_quadrature(sc, outputs):
     return np.array(out)
 
 
+def report(title, res, outputs, subset, t_fast, t_exact, exact):
+    """Print a sweep's rate against the per-case exact route on ``subset`` and their agreement."""
+    count = len(res)
+    sigma = np.array([res[f"sigma_{name}"][subset] for name in outputs]).T
+    fast_rate, exact_rate = count / t_fast, subset.size / t_exact
+    routes = {route: int(np.count_nonzero(res["route"] == route)) for route in ("batched", "lyapunov")}
+    print(f"\n{title}, outputs {', '.join(outputs)}")
+    print(f"{'route':>22} {'cases/s':>10} {'ratio':>8} {'max|Δσ|/σ':>10}")
+    print(f"{'sweep (batched)':>22} {fast_rate:10.0f} {fast_rate / exact_rate:7.0f}x {np.max(np.abs(sigma / exact - 1)):10.1e}")
+    print(f"{'per-case exact':>22} {exact_rate:10.0f} {1:7.0f}x")
+    print(f"{'':>22} routes of the sweep's cases: {routes}")
+
+
 def study_benchmark():
     """Cases/s of a bogie sweep over 10⁴ (parameter set, speed) cases against the per-case exact route."""
     clock = time.thread_time
@@ -114,38 +127,9 @@ def study_benchmark():
         return np.array(out)
 
     t_exact, exact = best_of(per_case, 1, clock)
-    sigma = np.array([res[f"sigma_{name}"][subset] for name in outputs]).T
-    fast_rate, exact_rate = count / t_fast, subset.size / t_exact
-    routes = {route: int(np.count_nonzero(res["route"] == route)) for route in ("batched", "lyapunov")}
-    print(f"\nbogie sweep, Hertz contact: {count} cases ({len(vary['bogie.wheelset_spacing'])} spacings x "
-          f"{len(vary['bogie.secondary_stiffness'])} secondary stiffnesses x {speeds.size} speeds), outputs "
-          f"{', '.join(outputs)}")
-    print(f"{'route':>22} {'cases/s':>10} {'ratio':>8} {'max|Δσ|/σ':>10}")
-    print(f"{'sweep (batched)':>22} {fast_rate:10.0f} {fast_rate / exact_rate:7.0f}x {np.max(np.abs(sigma / exact - 1)):10.1e}")
-    print(f"{'per-case exact':>22} {exact_rate:10.0f} {1:7.0f}x")
-    print(f"{'':>22} routes of the sweep's cases: {routes}")
-
-
-def geared_drive(th_m, th_g, thk, s1, k1, s2, k2, gamma, mu0, t0, beta, r):
-    """A drive with a gear stage between motor and wheelset (tests/test_user_blocks.py): twists
-    motor–gear θ1 and gear–wheelset θ2, the wheelset angle cyclic; outputs M = s2 θ2, M_motor = s1 θ1."""
-    o = 0.0
-    m = stack_matrix
-    return dict(
-        coordinates=("twist_1", "twist_2", "phi_k"), velocities=("dtwist_1", "dtwist_2", "omega_k"),
-        inputs=("T",), outputs=("M", "M_motor"), units=("N m", "N m"),
-        mass=m([[th_m, th_m, th_m], [o, th_g, th_g], [o, o, thk]]),
-        damping=m([[k1 - gamma, -gamma, -gamma], [-k1, k2, o], [o, -k2, t0 * beta * r**2]]),
-        stiffness=m([[s1, o, o], [-s1, s2, o], [o, -s2, o]]),
-        input_matrix=m([[o], [o], [-mu0 * r]]),
-        cq=m([[o, s2, o], [s1, o, o]]), cv=m([[o, o, o], [o, o, o]]), ca=m([[o, o, o], [o, o, o]]),
-        feedthrough=m([[o], [o]]))
-
-
-GEARED = rs.BlockModel(geared_drive, {
-    "th_m": 300.0, "th_g": 120.0, "thk": 250.0, "s1": 4e6, "k1": 400.0, "s2": 2e6, "k2": 300.0, "gamma": -2000.0,
-    "mu0": "adhesion.adhesion_coefficient", "t0": "adhesion.static_wheel_load", "beta": "adhesion.creep_slope",
-    "r": "vehicle.wheel_radius"}, units={"s2": "N m/rad", "gamma": "N m s/rad"}, name="geared")
+    report(f"bogie sweep, Hertz contact: {count} cases ({len(vary['bogie.wheelset_spacing'])} spacings x "
+           f"{len(vary['bogie.secondary_stiffness'])} secondary stiffnesses x {speeds.size} speeds)",
+           res, outputs, subset, t_fast, t_exact, exact)
 
 
 def block_benchmark():
@@ -172,15 +156,9 @@ def block_benchmark():
         return np.array(out)
 
     t_exact, exact = best_of(per_case, 1, clock)
-    sigma = np.array([res[f"sigma_{name}"][subset] for name in outputs]).T
-    fast_rate, exact_rate = count / t_fast, subset.size / t_exact
-    routes = {route: int(np.count_nonzero(res["route"] == route)) for route in ("batched", "lyapunov")}
-    print(f"\nbogie sweep with a user's geared drive (5 states per wheelset), rigid contact: {count} cases "
-          f"(10 gear stiffnesses x 10 motor slopes x {speeds.size} speeds), outputs {', '.join(outputs)}")
-    print(f"{'route':>22} {'cases/s':>10} {'ratio':>8} {'max|Δσ|/σ':>10}")
-    print(f"{'sweep (batched)':>22} {fast_rate:10.0f} {fast_rate / exact_rate:7.0f}x {np.max(np.abs(sigma / exact - 1)):10.1e}")
-    print(f"{'per-case exact':>22} {exact_rate:10.0f} {1:7.0f}x")
-    print(f"{'':>22} routes of the sweep's cases: {routes}")
+    report(f"bogie sweep with a user's geared drive (5 states per wheelset), rigid contact: {count} cases "
+           f"(10 gear stiffnesses x 10 motor slopes x {speeds.size} speeds)", res, outputs, subset, t_fast, t_exact,
+           exact)
 
 
 def main():

@@ -39,11 +39,11 @@ import numpy as np
 import railstoch as rs
 from railstoch import _study_engine, _study_fields
 from railstoch.distributed import _close, connect, sweep_distributed
-from railstoch.mechanics import stack_matrix
 from railstoch.study import make_grid
 from railstoch.drive import drive_model
 from railstoch.vertical import vertical_model
 
+from _models import GEARED
 from _timing import best_of
 
 
@@ -154,28 +154,6 @@ def bench_dask(n_cases, n_workers, chunk_size):
     print(f"    Dask run            : {t_dask:8.3f} s  ({n / t_dask:10.4g} cases/s)")
     print(f"    Dask / local        : {t_dask / t_local:8.3f}   (start-up included: {(t_dask + t_start) / t_local:.3f})")
     print(f"    results identical to the local run: {same}")
-
-
-def geared_drive(th_m, th_g, thk, s1, k1, s2, k2, gamma, mu0, t0, beta, r):
-    """A user's drive with a gear stage (motor, gear, wheelset; twists θ1, θ2 and the cyclic
-    wheelset angle): five states. The same model as in tests/test_user_blocks.py."""
-    o = 0.0
-    return dict(
-        coordinates=("twist_1", "twist_2", "phi_k"), velocities=("dtwist_1", "dtwist_2", "omega_k"),
-        inputs=("T",), outputs=("M",), units=("N m",),
-        mass=stack_matrix([[th_m, th_m, th_m], [o, th_g, th_g], [o, o, thk]]),
-        damping=stack_matrix([[k1 - gamma, -gamma, -gamma], [-k1, k2, o], [o, -k2, t0 * beta * r**2]]),
-        stiffness=stack_matrix([[s1, o, o], [-s1, s2, o], [o, -s2, o]]),
-        input_matrix=stack_matrix([[o], [o], [-mu0 * r]]),
-        cq=stack_matrix([[o, s2, o]]), cv=stack_matrix([[o, o, o]]), ca=stack_matrix([[o, o, o]]),
-        feedthrough=stack_matrix([[o]]),
-    )
-
-
-GEARED = rs.BlockModel(geared_drive, {
-    "th_m": 300.0, "th_g": 120.0, "thk": 250.0, "s1": 4e6, "k1": 400.0, "s2": 2e6, "k2": 300.0, "gamma": -2000.0,
-    "mu0": "adhesion.adhesion_coefficient", "t0": "adhesion.static_wheel_load", "beta": "adhesion.creep_slope",
-    "r": "vehicle.wheel_radius"}, name="geared")
 
 
 def covariance_per_case(sc, cases, indices, drive=None):
