@@ -35,7 +35,7 @@ from ._batched_bogie import BogieMatrices, case_covariances
 from ._errors import ParameterError, SignalError
 from .bogie import bogie_matrices
 from .mechanics import BlockModel
-from ._study_fields import case_scenario, study_fields
+from ._study_fields import case_scenario, mean_torque_and_factor, study_fields
 from ._study_result import StudyResult
 from ._validate import numerical_guard
 from .loads import UNLOADING_SIGMAS, level
@@ -161,12 +161,10 @@ class BogieEngine:
             columns["corr_M_1_M_2"], units["corr_M_1_M_2"] = np.where(stable, corr, np.nan), column_unit("corr_M_1_M_2")
         p = {name: np.broadcast_to(arrays[name] if name in arrays else _field(self.scenario, name), (count,))
              for name in ("vehicle.wheel_radius", "adhesion.adhesion_coefficient", "adhesion.static_wheel_load")}
-        m0 = p["vehicle.wheel_radius"] * p["adhesion.adhesion_coefficient"] * p["adhesion.static_wheel_load"]
-        columns["mean_shaft_torque"], units["mean_shaft_torque"] = m0, column_unit("mean_shaft_torque")
-        columns["dynamic_factor"] = 1.0 + k * columns["sigma_M"] / np.abs(m0)
-        units["dynamic_factor"] = column_unit("dynamic_factor")
+        columns["mean_shaft_torque"], columns["dynamic_factor"] = mean_torque_and_factor(p, columns["sigma_M"], k)
+        units["mean_shaft_torque"], units["dynamic_factor"] = column_unit("mean_shaft_torque"), column_unit("dynamic_factor")
         for i in range(self.n):
-            columns[f"dynamic_factor_{i + 1}"] = 1.0 + k * columns[f"sigma_M_{i + 1}"] / np.abs(m0)
+            _, columns[f"dynamic_factor_{i + 1}"] = mean_torque_and_factor(p, columns[f"sigma_M_{i + 1}"], k)
             units[f"dynamic_factor_{i + 1}"] = column_unit("dynamic_factor")
         columns["stable"], units["stable"] = stable, column_unit("stable")
         max_re = res.max_real_eigenvalue if margins else np.where(stable, np.nan, res.max_real_eigenvalue)

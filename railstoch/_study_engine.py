@@ -25,7 +25,7 @@ from . import adhesion as adhesion_laws
 from . import vertical as _vertical
 from ._warnings import RailstochWarning
 from ._errors import AccuracyError, ParameterError, SignalError, StabilityError
-from ._study_fields import OUTPUT_UNITS, _base_values, case_scenario, study_fields
+from ._study_fields import OUTPUT_UNITS, _base_values, case_scenario, mean_torque_and_factor, study_fields
 from .mechanics import BlockModel, statespace_matrices
 from .quantities import SIGNAL_UNITS, column_unit
 from ._study_result import StudyResult
@@ -966,9 +966,7 @@ def _evaluate_block(engine, arrays, k, margins, prepared=None):
         columns[f"sigma_rate_{y}"] = np.where(stable, sigmas[(y, True)], np.nan)
         units[f"sigma_rate_{y}"] = f"{engine.units[y]}/s"
     p = engine.parameters(arrays, n)
-    m0 = p["vehicle.wheel_radius"] * p["adhesion.adhesion_coefficient"] * p["adhesion.static_wheel_load"]
-    columns["mean_shaft_torque"] = m0
-    columns["dynamic_factor"] = 1.0 + k * columns["sigma_M"] / np.abs(m0)
+    columns["mean_shaft_torque"], columns["dynamic_factor"] = mean_torque_and_factor(p, columns["sigma_M"], k)
     columns["stable"] = stable
     columns["max_real_eigenvalue"] = max_re
     columns["status"] = np.where(stable, np.where(inaccurate, "inaccurate", "ok"), "unstable")

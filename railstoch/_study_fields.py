@@ -183,6 +183,13 @@ def _warn(messages):
         warnings.warn(message, PlausibilityWarning, stacklevel=3)
 
 
+def mean_torque_and_factor(p, sigma_m, k):
+    """The mean shaft torque M0 = r μ0 T0 [N m] and the dynamic factor d = 1 + kσ_M/|M0| [-]
+    (eq. 30) of each case of a study, from its parameter columns ``p`` and its σ_M [N m]."""
+    m0 = p["vehicle.wheel_radius"] * p["adhesion.adhesion_coefficient"] * p["adhesion.static_wheel_load"]
+    return m0, 1.0 + k * sigma_m / np.abs(m0)
+
+
 def unloading_count(result):
     """Cases of a :class:`StudyResult` whose ``unloading_ratio`` 3σ_T/T0 is finite and >= 1."""
     if "unloading_ratio" not in result.columns:
