@@ -15,6 +15,10 @@
          with ``track_vehicle_system`` and solve), and
     (a3) the naive alternative: central finite differences, two builds and solves per
          parameter. Goal: ≤ 3× one covariance solve.
+    For a vehicle not seen before, σ_M alone needs the vehicle's matrices as well: against
+    (a4) the floor of that value on any route through the model functions (their nominal case and
+         the builder, one case, real, plus (a1); the cascade not counted), and
+    (a5) the library's own one-speed call, ``analyze(scenario, [speed])``.
 (b) 10⁴ speeds in one call against 10⁴ × (a) one speed at a time, and against the σ_M
     of the batched study engine for the same speeds (``analyze(method="batched")``).
 (c) The same for Hertz contact (11 states).
@@ -126,6 +130,17 @@ def bench_one_speed(sc, label, repeat):
     t_models, _ = best_of(lambda: (rs.mechanics.state_matrices(rs.vertical.vertical_matrices(
         *v_cases[:7], v_cases[7] if hertz else None)), rs.mechanics.state_matrices(rs.drive.drive_matrices(*d_cases))),
         fast, clock)
+    # σ_M alone of a vehicle not seen before, the value whose gradient the sensitivities are: (a4) its
+    # floor on any route through the model functions, their nominal case alone (the same model
+    # functions and builder, real, one case) and one covariance solve, the cascade not counted;
+    # (a5) through the library's own call for one speed, analyze() (its default route), each call a
+    # new sprung mass so that nothing of an earlier call is reused.
+    t_nominal, _ = best_of(lambda: (rs.mechanics.state_matrices(rs.vertical.vertical_matrices(
+        *v_values[:7], v_values[7] if hertz else None)), rs.mechanics.state_matrices(rs.drive.drive_matrices(
+            *d_values))), fast, clock)
+    masses = iter(sc.vehicle.sprung_mass * (1.0 + 1e-9 * np.arange(1, 100_000)))
+    t_analyze, _ = best_of(lambda: rs.analyze(sc.replace(vehicle=dataclasses.replace(
+        sc.vehicle, sprung_mass=next(masses))), [speed]), repeat, clock)
     t_one, _ = best_of(lambda: sens._one_speed(sc, spec, names, base, speed, hertz, ("M",)), fast, clock)
     a = np.asarray(system.A, dtype=float)
     b = np.asarray(system.B, dtype=float)
@@ -158,7 +173,14 @@ def bench_one_speed(sc, label, repeat):
     met = [what for what, t in (("same speed again", t_again), ("another speed", t_sens), ("new drive", t_drive),
                                 ("new vehicle", t_cold)) if t <= 3 * t_cov]
     print(f"    goal <= 3x (a1) met for: {', '.join(met) if met else 'none'}")
-    print(f"    (a2) build + covariance (analyze)     {t_build * 1e3:8.3f} ms   ratio {t_sens / t_build:6.2f}x")
+    print(f"    (a2) track_vehicle_system + covariance {t_build * 1e3:7.3f} ms   ratio {t_sens / t_build:6.2f}x "
+          f"same vehicle, {t_cold / t_build:6.2f}x new vehicle")
+    t_floor = t_nominal + t_cov
+    print(f"    σ_M alone of a new vehicle: (a4) floor {t_floor * 1e3:.3f} ms (the model functions and state_matrices "
+          f"on the nominal case {t_nominal * 1e3:.3f} ms + (a1)), (a5) analyze() {t_analyze * 1e3:.3f} ms")
+    print(f"    a new vehicle's sensitivities: {t_cold / t_floor:.2f}x (a4), {t_cold / t_analyze:.2f}x (a5); "
+          f"a new drive's {t_drive / t_floor:.2f}x (a4) (goal <= 3x of the value alone: "
+          f"{'met' if max(t_cold, t_drive) <= 3 * t_floor else 'not met'})")
     print(f"    (a3) central differences, {len(fd)} params {t_fd * 1e3:8.1f} ms   ratio {t_sens / t_fd:6.3f}x "
           f"(max rel. deviation from the exact values {dev:.1e} for |e| > 1e-2)")
 
