@@ -660,6 +660,21 @@ def _selection(track_out, v_out, outputs):
 
 
 @functools.lru_cache(maxsize=32)
+def _wiring(track_out, v_in, V_out, outputs):
+    """How the filter feeds the vehicle at one speed: ``(sel, i_u, (S_t, S_V))``, the filter's rows
+    that are the vehicle's inputs (a slice where they are its first ones: a view), the row of ``u``
+    and the output selection of :func:`_selection`."""
+    if any(u not in track_out for u in v_in):
+        raise SignalError(
+            "input 'ddu' of the vertical model is produced by no block (the rail acceleration is not a finite "
+            "signal for a spectrum falling only as Ω⁻²; use a Hertz contact, `contact_stiffness` [N/m])")
+    sel = [track_out.index(u) for u in v_in]
+    if sel == list(range(len(sel))):  # the filter's first outputs (always, u du ddu or u): a view
+        sel = slice(0, len(sel))
+    return sel, track_out.index("u"), _selection(track_out, V_out, outputs)
+
+
+@functools.lru_cache(maxsize=32)
 def _layout(names, hertz):
     """The rows of ``names`` that the filter and the vehicle take (``(the spectrum's, the filter's
     (the spectrum's and the speed, last), the vehicle's, the number of the vertical model's)``),
@@ -689,16 +704,9 @@ def _one_speed(scenario, spec, names, base, v, hertz, outputs):
     n_par = len(names)
     track_out, (At, Bt, Ct, Dt), dtrack = _track_part(spec, tuple(names[j] for j in t_idx), base[t_idx], v)
     v_in, V_out, (AV, BV, CV, DV), dV = _vehicle(base[V_idx[:n_vert]], base[V_idx[n_vert:]], hertz)
-    if any(u not in track_out for u in v_in):
-        raise SignalError(
-            "input 'ddu' of the vertical model is produced by no block (the rail acceleration is not a finite "
-            "signal for a spectrum falling only as Ω⁻²; use a Hertz contact, `contact_stiffness` [N/m])")
-    sel = [track_out.index(u) for u in v_in]
-    if sel == list(range(len(sel))):  # the filter's first outputs (always, u du ddu or u): a view
-        sel = slice(0, len(sel))
+    sel, i_u, (s_t, s_v) = _wiring(track_out, v_in, V_out, outputs)
     Cts, Dts = Ct[sel], Dt[sel]
-    s_t, s_v = _selection(track_out, V_out, outputs)
-    u_row = Ct[track_out.index("u")]
+    u_row = Ct[i_u]
     nt = At.shape[0]
     n = nt + AV.shape[0]
     t, V = slice(0, nt), slice(nt, n)
@@ -762,7 +770,7 @@ def _one_speed(scenario, spec, names, base, v, hertz, outputs):
     gCV[:, :, 1] += GCu
     gCt = s_t.T @ GCt
     gCt[:, sel] += gCts
-    gCt[:, track_out.index("u")] += g_u
+    gCt[:, i_u] += g_u
     gDt = np.zeros((n_out, *Dt.shape))
     gDt[:, sel] = BV.T @ GBV
     g_track = np.concatenate([gAt.reshape(n_out, -1), gBt.reshape(n_out, -1), gCt.reshape(n_out, -1),
