@@ -1333,21 +1333,45 @@ def _chunk(scenario, spec, names, base, v, hertz, outputs, sigma, d_sigma, start
 #: backward-stable Schur route itself achieves.
 BATCH_RESIDUAL = 1e-15
 
+#: Largest condition ‖V‖_F ‖V⁻¹‖_F of the eigenvectors accepted by the batched solve [-]. The
+#: diagonal solve in the eigenbasis is exact up to a relative error of about κ²ε, and each of
+#: the two refinement steps multiplies the error by that factor (the residual is exact, the
+#: correction carries the same κ²ε), so the three solves leave (κ²ε)³: at κ = 1e5, 8e-18 — far
+#: inside the 1e-13 at which the two routes are held to agree — and at κ = 1e7 already 8e-6. A
+#: normwise residual does not see that error where it sits in the directions that carry a small
+#: output's variance (a spectrum with a repeated corner: κ ≈ 1e10 and more, its nearly equal
+#: poles nearly defective; σ of the creep force 1.5 % off with a residual of 1e-16). The
+#: built-in vehicle stays at 5e2 (rigid contact) to 2e4 (Hertz, a custom spectrum with a zero)
+#: under the German spectra; the TB/T 3352 fit reaches 1e11–1e15 and takes the Schur route.
+BATCH_EIGENVECTOR_CONDITION = 1e5
+
+#: Largest relative disagreement |tr(Bᵀ L B) − c P cᵀ|/(c P cᵀ) of the two solves' variance of
+#: each output accepted from the batched solve [-]: P and L solve different equations for the
+#: same σ², so their disagreement bounds the error of the worse of them from below. 1e-10 is a
+#: hundredth of the accuracy the Schur route refines every variance to (DEFAULT_RTOL); the
+#: cases the eigenvector condition keeps disagree by 2e-12 at most (the built-in vehicle, rigid
+#: and Hertz contact, the German and a custom spectrum, 0.1–200 m/s).
+BATCH_CONSISTENCY = 1e-10
+
 
 def _batched_gramians(A, B, C):
     r"""P and the L of every output row for all speeds at once, by diagonalisation.
 
     With :math:`A = V\Lambda V^{-1}`, :math:`A X + X A^T + F = 0` becomes
-    :math:`	ilde X_{ij} = -	ilde F_{ij}/(\lambda_i + \lambda_j)` for
-    :math:`	ilde X = V^{-1} X V^{-T}` (and with :math:`V^T`, :math:`V^{-T}` exchanged for
+    :math:`\tilde X_{ij} = -\tilde F_{ij}/(\lambda_i + \lambda_j)` for
+    :math:`\tilde X = V^{-1} X V^{-T}` (and with :math:`V^T`, :math:`V^{-T}` exchanged for
     :math:`A^T`); two refinement steps with the residual in extended precision follow. Its
-    accuracy degrades with the condition of V, so each case's final residual is checked:
-    a case that fails it, or an unstable one, comes back as NaN and is solved through its
-    Schur form (which also names an instability).
+    accuracy degrades with the condition of V, so each case is checked three ways: the
+    condition of V (:data:`BATCH_EIGENVECTOR_CONDITION`), its final residual
+    (:data:`BATCH_RESIDUAL`) and the agreement of each output's variance from P and from its L
+    (:data:`BATCH_CONSISTENCY`); a case that fails one, or an unstable one, comes back as NaN and
+    is solved through its Schur form (which also names an instability).
     """
     lam, V = np.linalg.eig(A)
     with np.errstate(all="ignore"):
         W = np.linalg.inv(V)
+        conditioned = (np.linalg.norm(V, axis=(1, 2)) * np.linalg.norm(W, axis=(1, 2))
+                       <= BATCH_EIGENVECTOR_CONDITION)
         denom = lam[:, :, None] + lam[:, None, :]
         a_long = A.astype(np.longdouble)
         a_norm = np.linalg.norm(A, axis=(1, 2))
@@ -1367,12 +1391,16 @@ def _batched_gramians(A, B, C):
             x_long = X.astype(np.longdouble)
             residual = np.linalg.norm((op @ x_long + x_long @ np.swapaxes(op, 1, 2) + F).astype(float), axis=(1, 2))
             scale = a_norm * np.linalg.norm(X, axis=(1, 2)) + np.linalg.norm(F, axis=(1, 2))
-            good = (residual <= BATCH_RESIDUAL * scale) & (lam.real.max(axis=1) < 0)
+            good = (residual <= BATCH_RESIDUAL * scale) & (lam.real.max(axis=1) < 0) & conditioned
             X[~good] = np.nan
             return X
 
         P = solve(B @ np.swapaxes(B, 1, 2), False)
         Ls = np.stack([solve(C[:, i, :, None] * C[:, i, None, :], True) for i in range(C.shape[1])], axis=1)
+        # σ² of each output twice: c P cᵀ and tr(Bᵀ L B).
+        by_p = np.einsum("sri,sij,srj->sr", C, P, C)
+        by_l = np.einsum("sim,srij,sjm->sr", B, Ls, B)
+        P[~(np.abs(by_l - by_p) <= BATCH_CONSISTENCY * np.abs(by_p)).all(axis=1)] = np.nan
     return P, Ls
 
 

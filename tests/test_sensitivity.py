@@ -24,6 +24,7 @@ from railstoch import (
     track_vehicle_system,
 )
 import importlib
+from railstoch.covariance import DEFAULT_RTOL
 from railstoch.sensitivity import _factored, _system, sensitivity, sensitivity_parameters
 
 EPS = np.finfo(float).eps
@@ -308,6 +309,43 @@ def test_one_speed_route_equals_the_batched_cascade(make, outputs):
             np.testing.assert_allclose(res.sigma[y], sigma[y], rtol=1e-13)
             np.testing.assert_allclose(res.elasticity[y][0], res.values[0] * d_sigma[y][0] / sigma[y][0],
                                        rtol=0, atol=1e-11)
+
+def triple_corner_scenario():
+    """Hertz contact (5e9 N/m) under S = K/(Ω² + 0.05²)³: three equal corners, whose filter's
+    eigenvectors are nearly defective (condition 1e9 and more)."""
+    poly = np.polynomial.polynomial
+    den = poly.polymul(poly.polymul([0.05**2, 1.0], [0.05**2, 1.0]), [0.05**2, 1.0])
+    sc = hertz_scenario()
+    return sc.replace(track=dataclasses.replace(sc.track, contact_stiffness=5e9),
+                      irregularity=RationalSpectrum((1e-7 * 0.05**4,), tuple(den), name="triple"))
+
+
+@pytest.mark.parametrize("make, speeds, atol", [
+    # Three equal corners: a triple root moves by ε^(1/3) of itself under a rounding of its
+    # coefficients, so the two routes, whose matrices differ by rounding, agree only to what that
+    # conditioning allows: 9.3e-10 observed at 30 m/s, 2.1e-10 at 120 (1e-8: ten times the worst;
+    # at 5 m/s 7e-9, at 0.3 m/s 8e-6, where the slow poles are nearer still). The diagonalisation
+    # the several-speed route used to keep for them was 4.3e-6 off in the elasticities and 5.4e-7
+    # in σ_F_k at 30 m/s, and 32 off in e(F_k; speed) at 0.32 m/s (34.5 for 2.1).
+    (triple_corner_scenario, (30.0, 120.0), 1e-8),
+    # The TB/T 3352 fit (eigenvector condition 1e11–1e15): as the test above, 1e-11 (observed
+    # 1.2e-12; 7.7e-11 by the diagonalisation).
+    (lambda: tbt_scenario().replace(track=hertz_scenario().track), tuple(np.linspace(1.0, 60.0, 12)), 1e-11),
+])
+def test_several_speeds_nearly_defective_filter_as_one_speed_at_a_time(make, speeds, atol):
+    # The several-speed route solves by diagonalisation only where the eigenvectors are well
+    # conditioned and the variance from P and from L agree (BATCH_EIGENVECTOR_CONDITION,
+    # BATCH_CONSISTENCY); elsewhere through the Schur form, as one speed is solved.
+    sc = make()
+    many = sensitivity(sc, list(speeds), outputs=("M", "F_k"))
+    for s, v in enumerate(speeds):
+        one = sensitivity(sc, [v], outputs=("M", "F_k"))
+        for y in ("M", "F_k"):
+            np.testing.assert_allclose(many.elasticity[y][s], one.elasticity[y][0], rtol=0, atol=atol)
+            # σ itself: each route's variance refined to DEFAULT_RTOL; observed ≤ 2e-10 (F_k, the
+            # triple corners), 1e-8 the bound.
+            np.testing.assert_allclose(many.sigma[y][s], one.sigma[y][0], rtol=DEFAULT_RTOL)
+
 
 @pytest.mark.parametrize("make", [default_scenario, tbt_scenario, custom_scenario])
 def test_track_filter_at_a_new_speed_is_the_unit_speed_filter_scaled(make):
