@@ -638,7 +638,23 @@ def operating_point(adhesion, speed):
                 f"at `speed` {vi:.4g} [m/s] the tractive effort μ0 T0 = {effort:.3g} [N] is beyond the adhesion "
                 f"optimum F_max = {fi:.3g} [N] (utilisable adhesion {fi / t0:.3g} [-] at slip velocity {wi:.3g} "
                 "[m/s]): lower `adhesion_coefficient` or `tractive_effort`")
-        x_top[near] = np.log(np.where(np.isfinite(w_opt), w_opt, _W_HIGH))
+        # No optimum (F rises towards μ T without a maximum): the bracket ends at the search's
+        # highest slip velocity, with the force there, and an effort F does not reach below it is
+        # refused (Newton would stop at that end and return it as the root).
+        endless = ~np.isfinite(w_opt)
+        if np.any(endless):
+            f_end = _force(adhesion, np.full(near.shape, _W_HIGH), t0s[near], distinct[near])
+            f_max = np.where(endless, f_end, f_max)
+            short = np.zeros(distinct.shape, dtype=bool)
+            short[near] = endless & ~(effort < f_end)
+            if np.any(short):
+                i = np.flatnonzero(short[inverse])[0]
+                j = np.flatnonzero(near == inverse[i])[0]
+                raise ParameterError(
+                    f"at `speed` {flat[i]:.4g} [m/s] the tractive effort μ0 T0 = {effort:.6g} [N] is not reached "
+                    f"below a slip velocity of {_W_HIGH:g} [m/s] (F = {f_end[j]:.6g} [N] there, rising towards "
+                    f"its limit without a maximum): lower `adhesion_coefficient` or `tractive_effort`")
+        x_top[near] = np.log(np.where(endless, _W_HIGH, w_opt))
         f_top[near] = f_max
         # The effort reached on the grid below the optimum, or only between the grid and the optimum.
         reached &= grid[None, :] < x_top[:, None]

@@ -75,6 +75,24 @@ def test_operating_point_carries_the_tractive_effort(name):
             a.adhesion_coefficient * a.static_wheel_load, rel=1e-12)
 
 
+def test_an_effort_not_reached_below_the_searched_slip_is_refused_not_returned_at_its_end():
+    # Polach's law without falling friction (B = 0, A = 1) and k_S < k_A has no maximum: F rises
+    # towards μ_s T. An effort within 1e-4 of that limit needs an ever larger slip (the approach
+    # goes as 1/w): at 10 m/s it lies at w0 ≈ 224 m/s, a true root; at 100 m/s beyond the 1000 m/s
+    # the search covers, where the operating point used to be returned as 1000 with F 1.2e-4 short.
+    a = law(law="polach", static_friction=0.3, friction_ratio=1.0, friction_decay=0.0, adhesion_reduction=1.0,
+            slip_reduction=0.4, creep_stiffness=KX, adhesion_coefficient=0.3 * 0.9999)
+    w0 = float(laws.operating_point(a, 10.0))
+    assert w0 < 1e3
+    # A root: F(w0) = μ0 T0 to rounding (as the test above).
+    assert float(rs.creep_force(a, w0, a.static_wheel_load, 10.0)) == pytest.approx(
+        a.adhesion_coefficient * a.static_wheel_load, rel=1e-12)
+    with pytest.raises(rs.ParameterError, match=r"`speed` 100 \[m/s\].*not reached below a slip velocity of 1000"):
+        laws.operating_point(a, [10.0, 100.0])
+    with pytest.raises(rs.ParameterError, match="not reached"):
+        rs.sensitivity(rs.default_scenario().replace(adhesion=a), [100.0])
+
+
 def test_constant_law_linearisation_is_the_papers_exactly():
     # Bit-identical: the drive model of the paper's law must not move any built-in figure.
     a = law()
