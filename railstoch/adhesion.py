@@ -579,7 +579,8 @@ def operating_point(adhesion, speed):
     ParameterError
         If the tractive effort :math:`\mu_0 T_0` is beyond the adhesion optimum at a
         speed (the wheelset would slip away: no operating point), naming the speed and
-        the optimum.
+        the optimum; or, for a Polach law without a maximum, not reached below the
+        highest slip velocity searched (1000 m/s).
 
     Examples
     --------
