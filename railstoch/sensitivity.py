@@ -62,12 +62,12 @@ from ._batched import _block, block_statespace
 from ._errors import AccuracyError, ParameterError, SignalError, StabilityError
 from ._lyapunov import LyapunovSolver
 from ._validate import guarded, instance
-from ._warnings import PlausibilityWarning
+from ._warnings import PlausibilityWarning, UnloadingWarning
 from .mechanics import state_matrices
 from .bogie import BOGIE_FIELDS, Bogie, bogie_delays, bogie_model_matrices, bogie_system
 from .adhesion import speed_dependent
 from .covariance import DEFAULT_RTOL
-from .loads import level
+from .loads import UNLOADING_SIGMAS, level
 from .parameters import SECTIONS, SPEED_META, check_speed, parameter_table, scenario_plausibility, value_message
 from .scenario import Scenario
 from .spectra import RationalSpectrum, _poly_roots
@@ -659,6 +659,14 @@ def _selection(track_out, v_out, outputs):
     return s_t, s_v
 
 
+def _white_noise_message(output, v, hertz):
+    """The refusal of an output of infinite variance (a white-noise component) at ``v`` [m/s]."""
+    cause = ("with rigid contact the wheel force does; set track.contact_stiffness [N/m]" if not hertz
+             else "a feedthrough from the track's white noise: its spectrum falls too slowly for this signal, "
+                  "or a block passes its input straight through")
+    return f"σ of output {output!r} is infinite at {v:g} [m/s]: it has a white-noise component ({cause})"
+
+
 @functools.lru_cache(maxsize=32)
 def _wiring(track_out, v_in, V_out, outputs):
     """How the filter feeds the vehicle at one speed: ``(sel, i_u, (S_t, S_V))``, the filter's rows
@@ -687,8 +695,9 @@ def _layout(names, hertz):
     return t_idx, [*t_idx, len(names) - 1], [index[key] for key in (*vkeys, *_DRIVE_KEYS)], len(vkeys)
 
 
-def _one_speed(scenario, spec, names, base, v, hertz, outputs):
-    """σ (n_out,) and ∂σ/∂θ (n_out, P) of each output at the one speed ``v`` [m/s].
+def _one_speed(scenario, spec, names, base, v, hertz, outputs, extra=()):
+    """σ (n_out,) and ∂σ/∂θ (n_out, P) of each output at the one speed ``v`` [m/s], and σ of each
+    output of ``extra`` (its variance alone: c P cᵀ with the same P).
 
     The same numbers as :func:`_chunk` for one speed (the same model functions, complex
     step, cascade and similarity transform; the same solves), with the parameters' derivatives
@@ -704,7 +713,7 @@ def _one_speed(scenario, spec, names, base, v, hertz, outputs):
     n_par = len(names)
     track_out, (At, Bt, Ct, Dt), dtrack = _track_part(spec, tuple(names[j] for j in t_idx), base[t_idx], v)
     v_in, V_out, (AV, BV, CV, DV), dV = _vehicle(base[V_idx[:n_vert]], base[V_idx[n_vert:]], hertz)
-    sel, i_u, (s_t, s_v) = _wiring(track_out, v_in, V_out, outputs)
+    sel, i_u, (s_t, s_v) = _wiring(track_out, v_in, V_out, outputs + extra)
     Cts, Dts = Ct[sel], Dt[sel]
     u_row = Ct[i_u]
     nt = At.shape[0]
@@ -732,13 +741,13 @@ def _one_speed(scenario, spec, names, base, v, hertz, outputs):
     c_t += cz[:, None] * u_row
     c = np.concatenate([c_t, c_V], axis=1)
     D = s_t @ Dt + s_v @ (DV @ Dts)
-    if np.count_nonzero(D):
-        i = int(np.flatnonzero(D[:, 0])[0])
-        raise ParameterError(
-            f"σ of output {outputs[i]!r} is infinite at {v:g} [m/s]: it has a white-noise component "
-            "(with rigid contact the wheel force does; set track.contact_stiffness [N/m])")
-    P, Ls = _gramians(a, b, c, lambda: _unstable(scenario, v), v)
     n_out = len(outputs)
+    if np.count_nonzero(D[:n_out]):
+        i = int(np.flatnonzero(D[:n_out, 0])[0])
+        raise ParameterError(_white_noise_message(outputs[i], v, hertz))
+    if extra:  # (their rows for the variance alone; the adjoint is of the outputs')
+        c, c_extra, s_t, s_v, cz = c[:n_out], c[n_out:], s_t[:n_out], s_v[:n_out], cz[:n_out]
+    P, Ls = _gramians(a, b, c, lambda: _unstable(scenario, v), v)
     Ls = Ls[0][None] if n_out == 1 else np.stack(Ls)  # (outputs, n, n)
     cp = c @ P
     var = (cp * c).sum(axis=1)
@@ -781,7 +790,8 @@ def _one_speed(scenario, spec, names, base, v, hertz, outputs):
     dvar[:, t_rows] = g_track @ dtrack.T
     dvar[:, V_idx] = g_vehicle @ dV.T
     sd = np.sqrt(var)
-    return sd, dvar / sd[:, None]  # ∂σ = ∂σ²/(2σ), ∂σ² = 2 (…)
+    sd_extra = np.sqrt((c_extra @ P * c_extra).sum(axis=1)) if extra else None
+    return sd, dvar / sd[:, None], sd_extra  # ∂σ = ∂σ²/(2σ), ∂σ² = 2 (…)
 
 # -- the solves --------------------------------------------------------------------------------------
 
@@ -917,6 +927,10 @@ class SensitivityResult:
         ``{"track", "vertical", "drive": how its matrix derivatives were formed}`` where a
         creep law, relaxation or a user's block is differentiated (``None`` otherwise: complex
         step throughout).
+    unloading_ratio : ndarray (S,) or None
+        :math:`3\sigma_T/T_0` [-] with a contact stiffness (σ_T from the same state covariance;
+        at 1 or more the wheel unloads, :class:`~railstoch.UnloadingWarning`); ``None`` with rigid
+        contact, where σ_T is infinite.
 
     Examples
     --------
@@ -941,6 +955,7 @@ class SensitivityResult:
     d_dynamic_factor: np.ndarray | None
     elasticity_dynamic_factor: np.ndarray | None
     derivatives: dict | None = None
+    unloading_ratio: np.ndarray | None = None
 
     def ranked(self, index, output=None, *, of="sigma"):
         """``[(parameter, elasticity), …]`` at speed number ``index``, largest magnitude first.
@@ -1130,19 +1145,44 @@ def sensitivity(scenario, speeds=None, outputs=None, *, k=3.0, bogie=None, verti
     S = speeds.size
     d_sigma = {y: np.zeros((S, n_par)) for y in outputs}
     sigma = {y: np.zeros(S) for y in outputs}
+    # With a contact stiffness the wheel force T has a finite σ_T, from the same P: the check of
+    # wheel unloading (3σ_T ≥ T0), as analyze() makes it.
+    extra = ("T",) if hertz and "T" not in outputs else ()
+    sigma.update({y: np.zeros(S) for y in extra})
     # One speed of the built-in model: the nominal connection and its adjoint (None where it does
     # not apply: then the chunks; a law's drive or a user's block comes as ``parts``, through them).
-    one = (_one_speed(scenario, spec, names, base, float(speeds[0]), hertz, outputs)
+    one = (_one_speed(scenario, spec, names, base, float(speeds[0]), hertz, outputs, extra)
            if S == 1 and parts is None else None)
     if one is not None:
         for i, y in enumerate(outputs):
             sigma[y][0], d_sigma[y][0] = one[0][i], one[1][i]
+        for i, y in enumerate(extra):
+            sigma[y][0] = one[2][i]
     else:
         for start in range(0, S, CHUNK):
             v = speeds[start:start + CHUNK]
-            _chunk(scenario, spec, names, base, v, hertz, outputs, sigma, d_sigma, start, parts)
-    result = _result(scenario, speeds, names, units, base, outputs, sigma, d_sigma, k, prepared.mean_shaft_torque)
+            _chunk(scenario, spec, names, base, v, hertz, outputs, sigma, d_sigma, start, parts, extra)
+    sigma_t = sigma.pop("T") if extra else sigma.get("T")
+    ratio = UNLOADING_SIGMAS * sigma_t / scenario.adhesion.static_wheel_load if hertz else None
+    result = _result(scenario, speeds, names, units, base, outputs, sigma, d_sigma, k, prepared.mean_shaft_torque,
+                     ratio)
+    message = _unloading_message(scenario, result)
+    if message:
+        warnings.warn(message, UnloadingWarning, stacklevel=3)
     return result if parts is None else dataclasses.replace(result, derivatives=parts.derivatives())
+
+
+def _unloading_message(scenario, result):
+    """The wheel-unloading warning of a :class:`SensitivityResult`, or ``None`` (as
+    :func:`railstoch.analysis.unloading_message` for an analysis)."""
+    if result.unloading_ratio is None:
+        return None
+    lifting = [float(v) for v, r in zip(result.speeds, result.unloading_ratio) if r >= 1.0]
+    if not lifting:
+        return None
+    return (f"3σ_T reaches the static wheelset load T0 = {scenario.adhesion.static_wheel_load:.6g} [N] at "
+            f"{', '.join(f'{v:g}' for v in lifting)} [m/s]: the wheel unloads and the linear "
+            "contact model no longer holds there")
 
 
 #: Speed tuples of one to this many plain floats whose check is kept [-] (one-speed loops).
@@ -1232,7 +1272,7 @@ def _prepare(scenario):
     return found
 
 
-def _result(scenario, speeds, names, units, base, outputs, sigma, d_sigma, k, m0=None):
+def _result(scenario, speeds, names, units, base, outputs, sigma, d_sigma, k, m0=None, unloading_ratio=None):
     """The result, with the elasticities and the dynamic factor of the first shaft torque
     output (``M``, or ``M_i`` of a bogie) through M0 = r μ0 T0 (``m0``, the scenario's by default)."""
     S, n_par = speeds.size, len(names)
@@ -1253,7 +1293,7 @@ def _result(scenario, speeds, names, units, base, outputs, sigma, d_sigma, k, m0
     return SensitivityResult(
         speeds=speeds, parameters=names, values=values, units=units, outputs=outputs, sigma=sigma,
         d_sigma=d_sigma, elasticity=elasticity, k=k, mean_shaft_torque=float(m0), dynamic_factor=d,
-        d_dynamic_factor=dd, elasticity_dynamic_factor=ed)
+        d_dynamic_factor=dd, elasticity_dynamic_factor=ed, unloading_ratio=unloading_ratio)
 
 
 @functools.lru_cache(maxsize=32)
@@ -1266,8 +1306,9 @@ def _steps(base):
     return COMPLEX_STEP * np.where(base != 0, np.abs(base), 1.0)
 
 
-def _chunk(scenario, spec, names, base, v, hertz, outputs, sigma, d_sigma, start, parts=None):
-    """Fill ``sigma`` and ``d_sigma`` for the speeds ``v`` (rows ``start``…).
+def _chunk(scenario, spec, names, base, v, hertz, outputs, sigma, d_sigma, start, parts=None, extra=()):
+    """Fill ``sigma`` and ``d_sigma`` for the speeds ``v`` (rows ``start``…), and ``sigma`` of the
+    outputs ``extra`` (their variance alone, c P cᵀ with the same P).
 
     Case 0 is the nominal model, case 1 + j the model with parameter j moved by a
     complex step: one batched build gives the matrices and all their derivatives.
@@ -1293,7 +1334,11 @@ def _chunk(scenario, spec, names, base, v, hertz, outputs, sigma, d_sigma, start
     speed = np.repeat(v[:, None], K, axis=1).astype(complex)
     speed[:, -1] += 1j * COMPLEX_STEP * v
     track["speed"] = speed
-    Ac, Bc, Cc, Dc = _system(spec, track, blocks, K, hertz, outputs, block_key, parts)
+    Ac, Bc, Cc, Dc = _system(spec, track, blocks, K, hertz, outputs + extra, block_key, parts)
+    n_out = len(outputs)
+    if extra:
+        C_extra = Cc[:, 0, n_out:].real
+        Cc, Dc = Cc[:, :, :n_out], Dc[:, :, :n_out]
     A, B, C, D = Ac[:, 0].real, Bc[:, 0].real, Cc[:, 0].real, Dc[:, 0].real
     h = np.empty((S, n_par))
     h[:, :-1] = steps
@@ -1302,9 +1347,7 @@ def _chunk(scenario, spec, names, base, v, hertz, outputs, sigma, d_sigma, start
     dA, dB, dC = Ac[:, 1:].imag / h, Bc[:, 1:].imag / h, Cc[:, 1:].imag / h
     if np.count_nonzero(D):
         i, s = np.argwhere(D[..., 0].T != 0)[0]  # the first output that has one, at its first speed
-        raise ParameterError(
-            f"σ of output {outputs[i]!r} is infinite at {v[s]:g} [m/s]: it has a white-noise component "
-            "(with rigid contact the wheel force does; set track.contact_stiffness [N/m])")
+        raise ParameterError(_white_noise_message(outputs[i], v[s], hertz))
     if S == 1:  # one speed: through its Schur form directly
         p, ls = _gramians(np.ascontiguousarray(A[0]), B[0], C[0], lambda: _unstable(scenario, v[0]), v[0])
         P, Ls = p[None], np.stack(ls)[None]
@@ -1325,6 +1368,9 @@ def _chunk(scenario, spec, names, base, v, hertz, outputs, sigma, d_sigma, start
         sd = np.sqrt(var)
         sigma[y][start:start + S] = sd
         d_sigma[y][start:start + S] = dvar / (2.0 * sd[:, None])
+    for i, y in enumerate(extra):
+        c = C_extra[:, i, None, :]
+        sigma[y][start:start + S] = np.sqrt((c @ P @ np.swapaxes(c, 1, 2))[:, 0, 0])
 
 
 #: Largest relative residual ‖A X + X Aᵀ + F‖/(‖A‖‖X‖ + ‖F‖) accepted from the batched
@@ -1708,9 +1754,7 @@ def _bogie_sensitivity(scenario, bogie, speeds, outputs, k, derivatives=_bogie_c
         (a, b, c, d), (d_a, d_b, d_c) = derivatives(scenario, bogie, names, values, outputs)
         for i, y in enumerate(outputs):
             if np.any(d[i] != 0):
-                raise ParameterError(
-                    f"σ of output {y!r} is infinite at {v:g} [m/s]: it has a white-noise component "
-                    "(with rigid contact the wheel force does; set track.contact_stiffness [N/m])")
+                raise ParameterError(_white_noise_message(y, v, scenario.track.contact_stiffness is not None))
         delays = bogie_delays(bogie, v)
         taus = np.array([delays[f"w_{i + 1}"] for i in range(bogie.wheelsets)])
         positions = np.array(bogie.positions())

@@ -678,3 +678,62 @@ def test_bogie_json_names_and_ranking():
     entry = row["sensitivity"]["bogie.frame_mass"]
     assert {"d_sigma_M_2", "d_sigma_T_1", "elasticity_T_1"} <= set(entry)
     assert res.ranked(0)[0] == res.ranked(0, "M_2")[0]
+
+
+# -- wheel unloading, as analyze() warns of it ----------------------------------------------------------
+
+
+def test_wheel_unloading_is_warned_of_as_analyze_does(capsys, tmp_path):
+    # Hertz contact (2.8e9 N/m), German high spectrum: 3σ_T/T0 = 1.81 at 150 m/s, 0.22 at 30 m/s.
+    # σ_T comes from the same state covariance as the outputs' σ, the one-speed and the several-speed
+    # route alike: the ratio is analyze()'s to the rounding of two refined variances (1e-12).
+    import warnings
+
+    from railstoch import UnloadingWarning
+
+    sc = hertz_scenario().replace(track=dataclasses.replace(hertz_scenario().track, contact_stiffness=2.8e9))
+    with pytest.warns(UnloadingWarning):
+        ref = [r.unloading_ratio for r in analyze(sc, [30.0, 150.0])]
+    for speeds, outputs in (([150.0], ("M",)), ([30.0, 150.0], ("M",)), ([30.0, 150.0], ("M", "T"))):
+        with pytest.warns(UnloadingWarning, match=r"3σ_T reaches the static wheelset load .* at 150 \[m/s\]"):
+            res = sensitivity(sc, speeds, outputs=outputs)
+        np.testing.assert_allclose(res.unloading_ratio, ref[-len(speeds):], rtol=1e-12)
+        assert res.outputs == outputs  # (σ_T is not made an output)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", UnloadingWarning)
+        assert sensitivity(sc, [30.0]).unloading_ratio[0] < 1  # no warning below the load
+    assert sensitivity(default_scenario(), [30.0]).unloading_ratio is None  # rigid contact: σ_T infinite
+    path = tmp_path / "hertz.toml"
+    from railstoch.scenario import DEFAULT_SCENARIO_TOML
+
+    path.write_text(DEFAULT_SCENARIO_TOML.replace("# contact_stiffness = 1.4e9 ", "contact_stiffness = 2.8e9 "),
+                    encoding="utf-8")
+    status, out, err = _cli(capsys, "sensitivity", str(path), "--speeds", "30,150", "--json")
+    assert status == 0
+    assert [m for m in json.loads(out)["warnings"] if "the wheel unloads" in m]
+    assert "warning: 3σ_T reaches" in err
+
+
+def test_elasticity_figure_draws_the_speeds_in_ascending_order():
+    from railstoch.cli.sensitivity import speed_figure
+
+    fig = speed_figure(sensitivity(default_scenario(), [40.0, 5.0, 20.0, 10.0]))
+    for ax in fig.axes:
+        for line in ax.lines:
+            x = np.asarray(line.get_xdata(), dtype=float)
+            if x.size > 2:  # (not the zero line)
+                assert (np.diff(x) > 0).all()
+    import matplotlib.pyplot as plt
+
+    plt.close(fig)
+
+
+def test_white_noise_refusal_names_its_cause():
+    # Rigid contact: the wheel force's feedthrough; with Hertz contact, under a spectrum falling as
+    # Ω⁻² only (no corner pair above it), du has one too, which is not the contact's doing.
+    with pytest.raises(ParameterError, match="with rigid contact the wheel force does"):
+        sensitivity(default_scenario(), [30.0], outputs=("T",))
+    sc = hertz_scenario().replace(irregularity=RationalSpectrum((1e-7,), (0.01, 1.0), name="omega2"))
+    with pytest.raises(ParameterError, match=r"'du' is infinite .*spectrum falls too slowly") as info:
+        sensitivity(sc, [30.0], outputs=("M", "du"))
+    assert "rigid contact" not in str(info.value)

@@ -11,7 +11,7 @@ from .._validate import count, positive
 from ..parameters import scenario_plausibility
 from ..quantities import axis_label
 from ..report import ReportError, _figure, check_report_directory
-from ..sensitivity import sensitivity
+from ..sensitivity import _unloading_message, sensitivity
 from ._common import add_force_argument, add_scenario_argument, parse_speeds, scenario_from
 from ._warnings import emit, quiet
 
@@ -114,10 +114,12 @@ def speed_figure(result, top=TOP_PARAMETERS):
     mean = np.abs(result.elasticity[y]).mean(axis=0)
     chosen = [j for j in np.argsort(-mean, kind="stable")[:top]]
     fig, (ax_s, ax_d) = _figure(2, height=5.6)
+    order = np.argsort(result.speeds, kind="stable")  # (speeds as given, drawn in ascending order)
+    speeds = result.speeds[order]
     for j in chosen:
         style = "o-" if len(result.speeds) <= 30 else "-"
-        ax_s.plot(result.speeds, result.elasticity[y][:, j], style, ms=3, label=result.parameters[j])
-        ax_d.plot(result.speeds, result.elasticity_dynamic_factor[:, j], style, ms=3)
+        ax_s.plot(speeds, result.elasticity[y][order, j], style, ms=3, label=result.parameters[j])
+        ax_d.plot(speeds, result.elasticity_dynamic_factor[order, j], style, ms=3)
     ax_s.set_ylabel("(θ/σ_M) ∂σ_M/∂θ [-]")
     ax_d.set_ylabel("(θ/d) ∂d/∂θ [-]")
     ax_d.set_xlabel(axis_label("speed"))
@@ -151,6 +153,9 @@ def run(args):
     messages = scenario_plausibility(scenario, speeds)
     with quiet(messages):
         result = sensitivity(scenario, speeds, k=k)
+    unloading = _unloading_message(scenario, result)
+    if unloading:
+        messages = [*messages, unloading]
     if args.out is not None:
         # Written before anything is printed: on an error stdout stays empty.
         write_figures(result, args.out, force=args.force, top=top)
