@@ -1023,6 +1023,22 @@ def _outputs(outputs):
     return _sensitivity_laws.checked_outputs(outputs, [name for name, _ in known] + ["u", "du"])
 
 
+def _bogie_outputs(outputs):
+    """A bogie's ``outputs`` as a tuple of distinct signal names (``("M_1",)`` by default), or a
+    one-line ParameterError; a name the bogie lacks is refused where its system is built."""
+    if outputs is None:
+        return ("M_1",)
+    if isinstance(outputs, str):
+        outputs = (outputs,)
+    try:
+        outputs = tuple(outputs)
+    except TypeError:
+        raise ParameterError(f"`outputs` must be a sequence of signal names, got {outputs!r}") from None
+    if not outputs or not all(isinstance(y, str) for y in outputs):
+        raise ParameterError(f"`outputs` must be one or more signal names, e.g. ('M_1',) [N m], got {list(outputs)!r}")
+    return _sensitivity_laws.checked_outputs(outputs, outputs)  # (distinct)
+
+
 @functools.lru_cache(maxsize=64)
 def _known_outputs(outputs):
     known = (*_drive.OUTPUTS, *_vertical.OUTPUTS)
@@ -1123,7 +1139,7 @@ def sensitivity(scenario, speeds=None, outputs=None, *, k=3.0, bogie=None, verti
     elif bogie is None:
         outputs = _outputs(("M",) if outputs is None else outputs)
     else:
-        outputs = ("M_1",) if outputs is None else tuple([outputs] if isinstance(outputs, str) else outputs)
+        outputs = _bogie_outputs(outputs)
     k = level(k)
     prepared = _prepare(scenario)
     speeds = prepared.speeds.copy() if speeds is None else _checked_speeds(speeds)
@@ -1676,9 +1692,10 @@ def _delayed_solve(a, t, u, rhs, trans, speed, *, symmetric=False):
         estimate=math.inf)
 
 
-def _delayed_gradient(a, b, c, taus, d_a, d_b, d_c, d_taus, unstable, speed):
+def _delayed_gradient(a, b, c, taus, d_a, d_b, d_c, d_taus, unstable, speed, extra=None):
     r"""σ² of the output row ``c`` and its gradient, inputs ``b[:, i]`` carrying one white noise
-    delayed by ``taus[i]`` (increasing).
+    delayed by ``taus[i]`` (increasing); and the σ² alone of each row of ``extra`` (r, n) or
+    ``None``, from the same X_ij and e^{Aδ} (the wheel forces of the unloading check).
 
     σ² = Σ_i c X_ii cᵀ + 2 Σ_{i<j} c e^{Aδ_ij} X_ij cᵀ with A X_ij + X_ij Aᵀ + b_i b_jᵀ = 0 and
     δ_ij = τ_j − τ_i; each form's derivative by its adjoint (Aᵀ L + L A + cᵀ g = 0, g = c e^{Aδ})
@@ -1700,6 +1717,8 @@ def _delayed_gradient(a, b, c, taus, d_a, d_b, d_c, d_taus, unstable, speed):
     # (the right-hand sides formed in extended precision: the Lyapunov operator's condition, up to
     # 1e5 with a Hertz contact, would amplify the float64 rounding of b_i b_jᵀ into the solutions)
     l0 = _delayed_solve(a, t, u, np.outer(c_long, c_long), "T", speed, symmetric=True)
+    rows = None if extra is None else extra.astype(np.longdouble)
+    var_rows = None if extra is None else np.zeros(extra.shape[0], dtype=np.longdouble)
     for i in range(n_in):
         for j in range(i, n_in):
             x = _delayed_solve(a, t, u, np.outer(b_long[:, i], b_long[:, j]), "N", speed, symmetric=i == j)
@@ -1715,6 +1734,9 @@ def _delayed_gradient(a, b, c, taus, d_a, d_b, d_c, d_taus, unstable, speed):
                 g = c_long @ e
                 lam = _delayed_solve(a, t, u, np.outer(c_long, g), "T", speed)
             var += weight * (g @ xc)
+            if rows is not None:  # Σ weight · r e^{Aδ} X rᵀ per row r (e = I on the diagonal)
+                xr = x @ rows.T
+                var_rows += weight * np.einsum("ri,ir->r", rows if i == j else rows @ e, xr)
             # g ∂X cᵀ = tr(Λ (∂A X + X ∂Aᵀ + ∂b_i b_jᵀ + b_i ∂b_jᵀ))
             # (the products in extended precision, rounded once; their inner products with the
             # derivatives, one matrix-vector product each, in float64)
@@ -1727,7 +1749,9 @@ def _delayed_gradient(a, b, c, taus, d_a, d_b, d_c, d_taus, unstable, speed):
                 # c ∂(e^{Aδ}) X cᵀ = ⟨W, ∂A⟩ δ + c A e^{Aδ} X cᵀ ∂δ, W = L_exp(Aᵀδ, cᵀ (X cᵀ)ᵀ)
                 term += delta * (flat_a @ w.ravel()) + (d_taus[:, j] - d_taus[:, i]) * float(ca @ e @ xc)
             grad += weight * term
-    return float(var), grad
+    if extra is None:
+        return float(var), grad
+    return float(var), grad, var_rows.astype(float)
 
 
 def _bogie_sensitivity(scenario, bogie, speeds, outputs, k, derivatives=_bogie_cases, drive=None):
@@ -1749,9 +1773,15 @@ def _bogie_sensitivity(scenario, bogie, speeds, outputs, k, derivatives=_bogie_c
     n_par, S = len(names), speeds.size
     sigma = {y: np.zeros(S) for y in outputs}
     d_sigma = {y: np.zeros((S, n_par)) for y in outputs}
+    # With a contact stiffness the wheel forces T_i have a finite σ: the unloading check, their
+    # variances alone from the first output's solves (rows appended to its system).
+    wheel_forces = [f"T_{i + 1}" for i in range(bogie.wheelsets)] if scenario.track.contact_stiffness else []
+    extra = tuple(y for y in wheel_forces if y not in outputs)
+    forces = np.zeros((S, len(extra)))
+    n_out = len(outputs)
     for s, v in enumerate(speeds):
         values = np.append(base, v)
-        (a, b, c, d), (d_a, d_b, d_c) = derivatives(scenario, bogie, names, values, outputs)
+        (a, b, c, d), (d_a, d_b, d_c) = derivatives(scenario, bogie, names, values, outputs + extra)
         for i, y in enumerate(outputs):
             if np.any(d[i] != 0):
                 raise ParameterError(_white_noise_message(y, v, scenario.track.contact_stiffness is not None))
@@ -1766,12 +1796,28 @@ def _bogie_sensitivity(scenario, bogie, speeds, outputs, k, derivatives=_bogie_c
         a, b, c = a * bal[None, :] / bal[:, None], b / bal[:, None], c * bal[None, :]
         d_a, d_b, d_c = d_a * bal[None, None, :] / bal[None, :, None], d_b / bal[None, :, None], d_c * bal
         for i, y in enumerate(outputs):
-            var, grad = _delayed_gradient(a, b, c[i], taus, d_a, d_b, d_c[:, i], d_taus,
-                                          lambda: _unstable_bogie(scenario, v), v)
+            got = _delayed_gradient(a, b, c[i], taus, d_a, d_b, d_c[:, i], d_taus,
+                                    lambda: _unstable_bogie(scenario, v), v, c[n_out:] if i == 0 and extra else None)
+            var, grad = got[:2]
+            if i == 0 and extra:
+                forces[s] = got[2]
+            if not var > 0:
+                raise AccuracyError(
+                    f"the variance of output {y!r} of the bogie at {v:g} [m/s] comes out {var:.3g}, not positive: "
+                    "it is a difference of large terms beyond the precision of the delayed solves (covariance() "
+                    "with the delays estimates its error)", output=y, estimate=math.inf)
             sd = math.sqrt(var)
             sigma[y][s] = sd
             d_sigma[y][s] = grad / (2.0 * sd)
-    result = _result(scenario, speeds, names, units, base, outputs, sigma, d_sigma, k)
+    ratio = None
+    if extra:  # 3σ_T/T0 of the most loaded wheelset (the wheel forces from the same X_ij)
+        known = {y: sigma[y] ** 2 for y in outputs if y in wheel_forces}
+        worst = np.max([known[y] if y in known else forces[:, extra.index(y)] for y in wheel_forces], axis=0)
+        ratio = UNLOADING_SIGMAS * np.sqrt(np.maximum(worst, 0.0)) / scenario.adhesion.static_wheel_load
+    result = _result(scenario, speeds, names, units, base, outputs, sigma, d_sigma, k, None, ratio)
+    message = _unloading_message(scenario, result)
+    if message:
+        warnings.warn(message, UnloadingWarning, stacklevel=4)
     return result if parts is None else dataclasses.replace(result, derivatives=parts.derivatives())
 
 

@@ -9,6 +9,8 @@ import numpy as np
 import pytest
 import scipy.linalg
 
+import railstoch as rs
+
 from railstoch import (Bogie, ParameterError, SignalError, bogie_delays, bogie_system, covariance, default_scenario,
                        drive_model, sensitivity)
 from railstoch.bogie import bogie_model_matrices
@@ -354,3 +356,47 @@ def test_a_users_drive_that_follows_the_speed_on_a_bogie_gives_the_built_in_kalk
             np.testing.assert_allclose(res.elasticity[y][:, res.parameters.index(mine)],
                                        ref.elasticity[y][:, ref.parameters.index(theirs)], rtol=0, atol=1e-11,
                                        err_msg=f"{y} {mine}")
+
+
+def test_bogie_warns_of_wheel_unloading_with_the_worst_wheel_force(tmp_path):
+    # The wheel forces' variances come from the first output's delayed solves (the same X_ij and
+    # e^{Aδ}); the ratio is that of the most loaded wheelset, as analyze_bogie computes it per
+    # wheelset (its batched route, refined to ~1e-12; 1e-10 covers both routes' rounding).
+    sc = rs.default_scenario()
+    sc = sc.replace(track=dataclasses.replace(sc.track, contact_stiffness=2.8e9))
+    bo = rs.Bogie(2, 2.6, 3000.0, 2500.0, 1.2e6, 3.0e4)
+    speeds = [30.0, 100.0]
+    ref = [max(w.unloading_ratio for w in r.wheelsets) for r in rs.analyze_bogie(sc.replace(bogie=bo), speeds)]
+    assert ref[0] < 1 < ref[1]  # (the case: unloading at 100 m/s only)
+    for outputs in (("M_1",), ("M_1", "T_2")):
+        with pytest.warns(rs.UnloadingWarning, match=r"at 100 \[m/s\]"):
+            res = rs.sensitivity(sc, speeds, outputs, bogie=bo)
+        np.testing.assert_allclose(res.unloading_ratio, ref, rtol=1e-10)
+    rigid = rs.sensitivity(rs.default_scenario(), [30.0], bogie=bo)
+    assert rigid.unloading_ratio is None
+
+
+@pytest.mark.parametrize("outputs, match", [(5, "must be a sequence of signal names"),
+                                            ([], "one or more signal names"),
+                                            ([3], "one or more signal names"),
+                                            (["M_1", "M_1"], "must be distinct")])
+def test_bogie_outputs_are_checked_in_one_line(outputs, match):
+    bo = rs.Bogie(2, 2.6, 3000.0, 2500.0, 1.2e6, 3.0e4)
+    with pytest.raises(rs.ParameterError, match=match):
+        rs.sensitivity(rs.default_scenario(), [30.0], outputs, bogie=bo)
+
+
+def test_a_bogie_variance_that_is_not_positive_is_an_accuracy_error(monkeypatch):
+    # The delayed sum of large correlated terms can come out negative where it lies below their
+    # rounding: one line naming the output, not a math domain error from its square root.
+    module = importlib.import_module("railstoch.sensitivity")
+    real = module._delayed_gradient
+
+    def negative(*args, **kwargs):
+        got = real(*args, **kwargs)
+        return (-abs(got[0]), *got[1:])
+
+    monkeypatch.setattr(module, "_delayed_gradient", negative)
+    bo = rs.Bogie(2, 2.6, 3000.0, 2500.0, 1.2e6, 3.0e4)
+    with pytest.raises(rs.AccuracyError, match=r"output 'M_1' of the bogie at 30 \[m/s\] comes out -"):
+        rs.sensitivity(rs.default_scenario(), [30.0], bogie=bo)
