@@ -220,7 +220,9 @@ def test_dynamic_factor_does_not_depend_on_mu0():
     # σ_M ∝ μ0; M0 = r μ0 T0 ∝ μ0 too, hence d = 1 + kσ_M/M0 is independent of μ0.
     res = sensitivity(hertz_scenario(), [10.0, 40.0])
     j = res.parameters.index("adhesion.adhesion_coefficient")
-    np.testing.assert_allclose(res.elasticity["M"][:, j], 1.0, rtol=0, atol=1e-12)  # rounding only
+    # σ_M ∝ μ0 exactly: 1 up to the rounding of the inner products (each a sum of ~n² terms of
+    # the size of σ²; observed 5e-15), d - 1 not at all (observed 2e-16); 1e-12 leaves 200 times that.
+    np.testing.assert_allclose(res.elasticity["M"][:, j], 1.0, rtol=0, atol=1e-12)
     np.testing.assert_allclose(res.elasticity_dynamic_factor[:, j], 0.0, rtol=0, atol=1e-12)
 
 
@@ -228,6 +230,7 @@ def test_creep_slope_and_wheel_load_enter_sigma_only_as_their_product():
     # The drive sees T0 and β only as the creep damping T0 β r²: equal elasticities of σ_M.
     res = sensitivity(default_scenario(), [15.0, 35.0])
     i, j = res.parameters.index("adhesion.static_wheel_load"), res.parameters.index("adhesion.creep_slope")
+    # (the same product in the same matrix entries: equal to rounding, observed 2e-16; 1e-12 as above)
     np.testing.assert_allclose(res.elasticity["M"][:, i], res.elasticity["M"][:, j], rtol=0, atol=1e-12)
 
 
@@ -550,9 +553,11 @@ def test_extreme_speeds_agree_with_the_public_route(make, speed):
         warnings.simplefilter("ignore")
         both = sensitivity(sc, [speed, 30.0])  # the batched route
     assert both.sigma["M"][0] == pytest.approx(sigma, rel=1e-11)
-    # The elasticities of both routes: 1e-10, the conditioning of these cases (cond·ε ~ 1e-2 at
-    # worst) times the ~1e-14 of the refined solves, with margin.
-    np.testing.assert_allclose(both.elasticity["M"][0], res.elasticity["M"][0], rtol=0, atol=1e-9)
+    # The elasticities of both routes: the TB/T fit's eigenvectors (condition 1e11 and more) send
+    # its speeds to the Schur route too, the Hertz cases are diagonalised; 1e-11, as the routes are
+    # held to above (observed 2.0e-12 at 0.5 m/s, 2e-13 for TB/T at 0.1 m/s, where its
+    # diagonalisation, kept before the eigenvector condition was checked, was 3.0e-10 off).
+    np.testing.assert_allclose(both.elasticity["M"][0], res.elasticity["M"][0], rtol=0, atol=1e-11)
 
 
 @pytest.mark.parametrize("speeds", [[20.0], [10.0, 20.0]])  # the Schur route and the batched one

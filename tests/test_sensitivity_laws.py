@@ -343,6 +343,8 @@ def test_short_relaxation_recovers_the_derivatives_without_it():
         assert res.parameters[:j] + res.parameters[j + 1:] == ref.parameters  # the same parameters and L
         diffs.append(np.max(np.abs(np.delete(res.elasticity["M"][0], j) - ref.elasticity["M"][0])))
         e_length.append(abs(res.elasticity["M"][0, res.parameters.index("adhesion.relaxation_length")]))
+    # Linear in L (below): 8.5e-4 at 1 mm, so 8.5e-6 at 10 μm (measured 8.497e-6); 1e-5 bounds it,
+    # and the paper's model (L = 0) is its limit.
     assert diffs[-1] < 1e-5
     # Linear in L: a 10 times shorter L, 10 times closer. The next term, O((τω)²), changes the ratio by
     # ~τω ≈ 3 % at L = 1 mm (measured ratios 10.03 … 10.3); 5 % bounds it.
@@ -358,7 +360,8 @@ def test_many_speeds_batched_equal_one_by_one():
     many = sensitivity(sc, speeds)
     for s, v in enumerate(speeds):
         one = sensitivity(sc, [v])
-        # Diagonalisation (several speeds) and Schur (one) routes, both refined: 1e-12 as for the paper's law.
+        # A law's drive takes the several-speed route for one speed too (identical here, observed 0);
+        # 1e-11, as the two routes are held to for the paper's law.
         np.testing.assert_allclose(many.elasticity["M"][s], one.elasticity["M"][0], rtol=0, atol=1e-11)
         assert many.sigma["M"][s] == pytest.approx(one.sigma["M"][0], rel=1e-12)
     # σ and d as analyze() on the per-speed linearisation (two solvers: 1e-11).
