@@ -25,6 +25,7 @@ import control as ct
 import numpy as np
 
 from ._errors import SignalError, StabilityError
+from .adhesion import law_name, linearisation
 from ._validate import names_argument, scenario_argument, shown
 from .covariance import check_stability
 from .drive import drive_model
@@ -227,11 +228,17 @@ def explain_instability(scenario, speed, *, vertical=None, drive=None):
             hint = ""
             if role == "drive model" and built_in_drive:
                 d, a = scenario.drive, scenario.adhesion
+                if law_name(a) == "constant":
+                    creep = "T0 β r²", f"`creep_slope` β = {a.creep_slope:g} [s/m]"
+                else:  # the law's slope at its operating point stands for T0 β
+                    slope = float(linearisation(a, speed)[0])
+                    creep = ("(∂F/∂w) r²", f"the {law_name(a)} law's slope ∂F/∂w = {slope:.4g} [N s/m] at its "
+                                           "operating point")
                 hint = (
-                    f"; the drive is damped by k_c - γ on the motor side and T0 β r² on the wheelset: "
+                    f"; the drive is damped by k_c - γ on the motor side and {creep[0]} on the wheelset: "
                     f"`motor_torque_slope` γ = {d.motor_torque_slope:g} [N m s/rad] (> 0 is a rising, "
                     f"destabilising characteristic), `shaft_damping` k_c = {d.shaft_damping:g} [N m s/rad], "
-                    f"`creep_slope` β = {a.creep_slope:g} [s/m]"
+                    f"{creep[1]}"
                 )
             return (f"scenario {scenario.source} at {speed:g} [m/s]: the {role} is {kind}, "
                     f"eigenvalue(s) {detail} [1/s]{hint}")

@@ -841,3 +841,13 @@ def test_newton_stops_inside_the_rounding_band_near_the_optimum():
         # F(w0) = μ0 T0 to the band: δF/F = (w F'/F)(δw/w) with w F'/F < 1 on the rising branch and
         # δw/w below the stall width 1e-11.
         assert f0 == pytest.approx(b.adhesion_coefficient * b.static_wheel_load, rel=1e-11)
+
+
+def test_an_unstable_drive_under_a_law_names_the_laws_slope_not_beta():
+    # Under Kalker's or Polach's law the creep damping is (∂F/∂w) r² at the operating point; the
+    # paper's β enters nothing, so the hint names the law's slope (k_x/v = 1.8e6 N s/m at 20 m/s).
+    sc = rs.default_scenario().replace(drive=rs.Drive(450.0, 250.0, 3e6, 500.0, 9000.0),
+                                       adhesion=law(law="kalker", creep_stiffness=KX))
+    message = rs.explain_instability(sc, 20.0)
+    assert "the kalker law's slope ∂F/∂w = 1.8e+06 [N s/m]" in message and "creep_slope" not in message
+    assert "`creep_slope` β = 2 [s/m]" in rs.explain_instability(sc.replace(adhesion=law()), 20.0)
