@@ -575,7 +575,7 @@ def _split_marginal(system, a, b_noise, c, discrete, modes):
     if not all(m == 0 or (math.isfinite(e) and m <= DECOUPLED_ROUNDING * e) for m, e in zip(markov, bounds)):
         raise _stability_error(system, eig[bad], unstable[bad], discrete,
                                ", excited by the noise and seen at the requested outputs")
-    return t11, u1, y, u2, eig[bad]
+    return t11, u1, y, u2, t22, eig[bad]
 
 
 def _separation(t11, t22):
@@ -658,6 +658,113 @@ def _check_reordering(system, removed, marginal):
         shown_modes = format_eigenvalues(np.asarray(far or removed))
         raise _extreme_error(system, "its marginal modes cannot be split off to working precision (the reordered "
                                      f"Schur form has eigenvalue(s) {shown_modes} [1/s] among them)")
+
+
+#: Factor on the first-order bound of the split's own rounding (:func:`_split_error`). The bound takes
+#: every first-order term entry by entry in absolute value, so it is at least the first-order error
+#: itself; 2 covers the higher orders (relative size about ‖E‖/sep, below 1e-6 wherever the bound
+#: passes a tolerance of 1e-8) and the few digits of the float64 Gramians it is formed with.
+SPLIT_SAFETY = 2.0
+
+
+def _split_error(solver, t11, p, b1, w, groups, rows1, split):
+    r"""Bound of the error that the split's rounding adds to each variance :math:`g P g^T` of the kept part.
+
+    The kept model :math:`(T_{11}, B_1, G_1)` (:math:`B_1 = \mathrm{fl}((U_1^T - Y U_2^T) B)`,
+    :math:`G_1 = G U_1`) is the stable part of :math:`(A, B, G)` only up to the rounding of the Schur
+    form, its reordering and the decoupling solve. With :math:`N = [U_1, V]`, :math:`V = U_1 Y + U_2`
+    (exact coordinates :math:`x = N\zeta`) and :math:`M = [U_1^T - Y U_2^T; U_2^T] \approx N^{-1}`,
+    :math:`\Gamma = MN - I`, the exact model in those coordinates is :math:`\hat A = N^{-1} A N =
+    (I - \Gamma + \Gamma^2) M A N`, :math:`\hat B = N^{-1} B`, :math:`\hat G = G N`, all formed in
+    extended precision (plus :math:`(2n+4)\,\epsilon_{ld}` of the magnitudes of the products). Its
+    blocks differ from :math:`\mathrm{diag}(T_{11}, T_{22})` by :math:`E`: the stable part of
+    :math:`\hat A` is, to first order, :math:`(T_{11} + E_{11} + E_{12}X,\; \hat B_1 + Z\hat B_2,\;
+    \hat G_1 + \hat G_2 X)` with :math:`T_{22}X - XT_{11} = -E_{21}`, :math:`ZT_{22} - T_{11}Z = -E_{12}`
+    (the invariant subspaces of :math:`\hat A`, Golub and Van Loan §7.2.4). A change
+    :math:`\delta T, \delta B, \delta g` moves :math:`\sigma^2 = g P g^T = \mathrm{tr}(L Q)`
+    (:math:`T^T L + L T + g^T g = 0`, :math:`Q = B W B^T`) by
+    :math:`2\,\mathrm{tr}(L\,\delta T P) + 2\,\mathrm{tr}(L\,\delta B W B^T) + 2\,\delta g P g^T`
+    (discrete time: :math:`2\,\mathrm{tr}(L\,\delta T P T^T)`, :math:`T^T L T - L + g^T g = 0`); the
+    bound sums each term entry by entry in absolute value, times ``SPLIT_SAFETY``. With delays,
+    :math:`Q` holds the delayed pieces :math:`\Phi B_k W_{kl} B_l^T` (:math:`\Phi = e^{T\Delta}`), whose
+    change :math:`\delta\Phi = \int_0^\Delta e^{T(\Delta-s)}\,\delta T\,e^{Ts}\,ds` enters through
+    :math:`J = \int_0^\Delta e^{Ts} F L e^{T(\Delta-s)}\,ds`, the upper right block of
+    :math:`\exp(\Delta\,[[T, FL], [0, T]])` (discrete: :math:`\sum_i T^{\Delta-1-i} F L T^i`).
+
+    In block coordinates (every built-in model) the Schur vectors are a permutation and :math:`E` is
+    the rounding of the decoupling solve alone; in rotated coordinates with a stiff lag of rate
+    :math:`s`, :math:`E \sim \epsilon s`, and so is the bound relative to a slow mode's variance.
+    Returns the bound of each row of ``rows1`` [their unit²].
+    """
+    a, b, rows, t22, u1, y, u2, proj = split
+    discrete = solver.discrete
+    ld = np.longdouble
+    n, k = a.shape[0], t11.shape[0]
+    norm = np.linalg.norm
+    nmat = np.concatenate((u1.astype(ld), np.dot(u1.astype(ld), y.astype(ld)) + u2.astype(ld)), axis=1)
+    mmat = np.concatenate((proj, u2.T)).astype(ld)
+    gamma = np.dot(mmat, nmat) - np.eye(n, dtype=ld)
+    inverse = mmat - np.dot(gamma, mmat) + np.dot(gamma, np.dot(gamma, mmat))  # N⁻¹ to second order in Γ
+    a_hat = np.dot(inverse, np.dot(a.astype(ld), nmat))
+    b_hat = np.dot(inverse, b.astype(ld))
+    g_hat = np.dot(rows.astype(ld), nmat)
+    ulp = (2 * n + 4) * _LONG_EPS
+    abs_m, abs_n = np.abs(mmat.astype(float)), np.abs(nmat.astype(float))
+    r_a = ulp * (abs_m @ np.abs(a) @ abs_n)
+    r_b = ulp * (abs_m @ np.abs(b))
+    r_g = ulp * (np.abs(rows.astype(float)) @ abs_n)
+    a_hat[:k, :k] -= t11
+    a_hat[k:, k:] -= t22
+    e = a_hat.astype(float)
+    e11, e12, e21 = e[:k, :k], e[:k, k:], e[k:, :k]
+    sep = _separation(t11, t22)
+    x = scipy.linalg.solve_sylvester(t22, -t11, -e21)
+    z = scipy.linalg.solve_sylvester(-t11, t22, -e12)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        dx = float(norm(r_a[k:, :k])) / sep if sep > 0 else math.inf
+        dz = float(norm(r_a[:k, k:])) / sep if sep > 0 else math.inf
+    x_abs, z_abs = np.abs(x) + dx, np.abs(z) + dz
+    d_t = np.abs(e11) + r_a[:k, :k] + np.abs(e12) @ x_abs
+    d_b = np.abs((b_hat[:k] - b1.astype(ld)).astype(float)) + r_b[:k] + z_abs @ np.abs(b_hat[k:].astype(float))
+    d_g = np.abs((g_hat[:, :k] - rows1).astype(float)) + r_g[:, :k] + np.abs(g_hat[:, k:].astype(float)) @ x_abs
+    if not np.all(np.isfinite(d_t)) or not np.all(np.isfinite(d_b)) or not np.all(np.isfinite(d_g)):
+        return np.full(rows1.shape[0], math.inf)
+
+    # The pieces of Q: (Φ or None, B_k, W_kl, B_l, δB_k, δB_l, Δ), as the solve assembles them.
+    pieces = []
+    for i, (tau_k, idx_k) in enumerate(groups):
+        for tau_l, idx_l in groups[i:]:
+            w_kl = _block(w, idx_k, idx_l)
+            if np.count_nonzero(w_kl):
+                delta = tau_l - tau_k
+                phi = None if delta == 0 else _transition(solver, t11, delta)[0].astype(float)
+                pieces.append((phi, b1[:, idx_k], w_kl, b1[:, idx_l], d_b[:, idx_k], d_b[:, idx_l], delta))
+    adjoint = None if discrete else solver.transposed()
+    g_rows = rows1.astype(float)
+    bound = np.empty(g_rows.shape[0])
+    for i, g in enumerate(g_rows):
+        q = np.outer(g, g)
+        gram = scipy.linalg.solve_discrete_lyapunov(t11.T, q) if discrete else adjoint.solve(q)
+        total = np.sum(d_t * np.abs(gram @ t11 @ p if discrete else gram @ p))
+        total += float(d_g[i] @ np.abs(p @ g))
+        for phi, b_k, w_kl, b_l, db_k, db_l, delta in pieces:
+            if phi is None:  # a variance piece B_k W_kk B_kᵀ
+                total += np.sum(db_k * np.abs(gram @ b_k @ w_kl))
+                continue
+            # A delayed pair and its transpose: both B's and the transition change.
+            total += np.sum(db_k * np.abs(phi.T @ gram @ b_l @ w_kl.T)) + np.sum(db_l * np.abs(gram @ phi @ b_k @ w_kl))
+            fl = (b_k @ w_kl @ b_l.T) @ gram
+            if discrete:
+                powers = [np.eye(k)]
+                for _ in range(int(delta) - 1):
+                    powers.append(powers[-1] @ t11)
+                j = sum(powers[int(delta) - 1 - m] @ fl @ powers[m] for m in range(int(delta)))
+            else:
+                block = np.block([[t11, fl], [np.zeros((k, k)), t11]])
+                j = _expm_long(block, delta).astype(float)[:k, k:]
+            total += np.sum(d_t * np.abs(j.T))
+        bound[i] = 2.0 * SPLIT_SAFETY * total
+    return bound
 
 
 # -- the result --------------------------------------------------------------------------------
@@ -943,9 +1050,10 @@ def _general(system, names, a, b, c, d, w, groups, discrete, rtol, *, scaled):
         modes = _marginal_modes(a, discrete) if _any_marginal(*solver.eigenvalue_parts, discrete) else None
         if modes is not None and np.any(modes[1]):
             b_noise = b @ _psd_sqrt(w)
-            t11, u1, y_dec, u2, removed = _split_marginal(system, a, b_noise, c, discrete, modes)
+            t11, u1, y_dec, u2, t22, removed = _split_marginal(system, a, b_noise, c, discrete, modes)
             # ζ₁ = (U₁ᵀ − Y U₂ᵀ) x; the outputs see x through C U₁ ζ₁ once the marginal part is gone.
             proj = u1.T - y_dec @ u2.T
+            split = (a, b, form_rows, t22, u1, y_dec, u2, proj)
             a, b, c = t11, proj @ b, c @ u1
             form_rows = form_rows @ u1.astype(np.longdouble)
             back = u1
@@ -954,6 +1062,11 @@ def _general(system, names, a, b, c, d, w, groups, discrete, rtol, *, scaled):
 
     p, form_total, form_error, residual, magnitudes = _state_covariance(solver, a, b, w, groups, form_rows,
                                                                        rtol, n)
+    if back is not None and n:
+        # The split's own rounding: the kept model (T₁₁, (U₁ᵀ − Y U₂ᵀ)B, C U₁) is not exactly the stable
+        # part of (A, B, C); its first-order effect on every form is added to the estimate.
+        bound = _split_error(solver, a, p, b, w, groups, form_rows, split)
+        form_error = form_error + np.sqrt(np.outer(bound, bound))
     extra = _discrete_direct_terms(a, b, c, d, w, groups) if discrete else None
     state = p if back is None else back @ p @ back.T
     if not scaled:
