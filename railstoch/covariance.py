@@ -717,13 +717,13 @@ def _split_error(solver, t11, p, b1, w, groups, rows1, split):
     a_hat[k:, k:] -= t22
     e = a_hat.astype(float)
     e11, e12, e21 = e[:k, :k], e[:k, k:], e[k:, :k]
-    sep = _separation(t11, t22)
+    # X, Z from the computed residuals, and the part of them that the rounding of those residuals can
+    # change, solved from its bound column by column as the residual's own structure has it (a marginal
+    # state that A does not couple keeps a zero column).
     x = scipy.linalg.solve_sylvester(t22, -t11, -e21)
     z = scipy.linalg.solve_sylvester(-t11, t22, -e12)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        dx = float(norm(r_a[k:, :k])) / sep if sep > 0 else math.inf
-        dz = float(norm(r_a[:k, k:])) / sep if sep > 0 else math.inf
-    x_abs, z_abs = np.abs(x) + dx, np.abs(z) + dz
+    x_abs = np.abs(x) + np.abs(scipy.linalg.solve_sylvester(t22, -t11, r_a[k:, :k]))
+    z_abs = np.abs(z) + np.abs(scipy.linalg.solve_sylvester(-t11, t22, r_a[:k, k:]))
     d_t = np.abs(e11) + r_a[:k, :k] + np.abs(e12) @ x_abs
     d_b = np.abs((b_hat[:k] - b1.astype(ld)).astype(float)) + r_b[:k] + z_abs @ np.abs(b_hat[k:].astype(float))
     d_g = np.abs((g_hat[:, :k] - rows1).astype(float)) + r_g[:, :k] + np.abs(g_hat[:, k:].astype(float)) @ x_abs
@@ -877,7 +877,9 @@ class CovarianceResult:
         v = self.matrix[i, i]
         if not math.isfinite(v):
             return 0.0
-        return float(self.error[i, i] / v) if v > 0 else float(self.error[i, i] > 0) * math.inf
+        if v > 0:
+            return float(self.error[i, i] / v)
+        return math.inf if self.error[i, i] > 0 else 0.0  # an exact zero (an output the noise cannot reach)
 
     def derivative_std(self, name):
         """Standard deviation of the time derivative of ``name`` [unit/s]; ``inf`` if not finite."""
@@ -1039,6 +1041,7 @@ def _general(system, names, a, b, c, d, w, groups, discrete, rtol, *, scaled):
         if not discrete:
             groups = [(tau / alpha, idx) for tau, idx in groups]
     white, white_derivative = _white_noise_paths(b, c, d, w, groups, discrete)
+    reach = (a, b, c, w, len(groups) > 1)  # the whole model, for the outputs below their zero level
 
     # The forms C P Cᵀ and C A P Aᵀ Cᵀ are evaluated in extended precision; so is C A.
     c_long = c.astype(np.longdouble)
@@ -1103,7 +1106,7 @@ def _general(system, names, a, b, c, d, w, groups, discrete, rtol, *, scaled):
         extra = extra * np.multiply.outer(gamma * beta, gamma * beta) if discrete else None
     try:
         return _result(names, n, form_total, form_error, magnitudes, white, white_derivative, rtol, state, residual,
-                       removed, float(system.dt) if discrete else None, extra)
+                       removed, float(system.dt) if discrete else None, extra, reach)
     except AccuracyError as exc:
         slow = None if discrete or solver is None else _unresolved_slow_mode(exc, solver, 1.0 if not scaled else alpha,
                                                                              rtol)
@@ -1209,7 +1212,8 @@ def _one_source(system, names, rows, noise_intensity, rtol):
         white = np.zeros(n_out, dtype=bool)
         white_derivative = _white_noise_paths(b, c, d, np.array([[weight]]), _ONE_GROUP, False)[1]
         return _result(names, n, forms, errors, ref.magnitudes, white, white_derivative, rtol,
-                       ref.solution.astype(float), ref.residual, _NO_MODES, None, None)
+                       ref.solution.astype(float), ref.residual, _NO_MODES, None, None,
+                       (a, b, c, np.array([[weight]]), False))
     # As _result does, for outputs without white parts.
     values, errs = forms.diagonal().tolist(), errors.diagonal().tolist()
     zero_rtol = ZERO_RTOL * n
@@ -1221,7 +1225,8 @@ def _one_source(system, names, rows, noise_intensity, rtol):
     if any(abs(values[i]) <= zero[i] for i in range(n_out)):  # an output the noise does not reach
         white = np.zeros(n_out, dtype=bool)
         return _result(names, n, forms, errors, ref.magnitudes, white, white, rtol,
-                       ref.solution.astype(float), ref.residual, _NO_MODES, None, None)
+                       ref.solution.astype(float), ref.residual, _NO_MODES, None, None,
+                       (a, b, c, np.array([[weight]]), False))
     dvar, d_estimate = [], []
     for i in range(n_out, 2 * n_out):
         v, e, z = max(values[i], 0.0), errs[i], zero[i]
@@ -1274,27 +1279,37 @@ def _check_finite(system, *matrices):
 
 
 def _result(names, n, form_total, form_error, magnitudes, white, white_derivative, rtol, state, residual,
-            removed, dt, extra):
+            removed, dt, extra, reach):
     """The result from the forms of the output rows (and, in continuous time, of their derivative rows).
 
-    ``extra`` holds the direct terms of a discrete output covariance (``None`` in continuous time).
+    ``extra`` holds the direct terms of a discrete output covariance (``None`` in continuous time);
+    ``reach`` the matrices ``(A, B, C, W, delayed)`` of the whole model (before any split, in the units
+    solved in) by which an output below its zero level is told reached or not (:func:`_noise_reach`).
     """
     n_out = len(names)
     discrete = extra is not None
     # Per output and derivative, as Python numbers: a few of them, so this is the cheap way.
     values, errors = form_total.diagonal().tolist(), form_error.diagonal().tolist()
-    # Zero to working precision (an output the noise does not reach): below the float64 rounding of
-    # the terms it is summed from, which the rounding of the system's own matrices perturbs as much.
+    # Zero to working precision: below the float64 rounding of the terms it is summed from, which the
+    # rounding of the system's own matrices perturbs as much. Such an output is negligible only where
+    # the noise does not reach it (exactly, or to the rounding of the matrices); one it reaches is
+    # unresolved, and refused below unless a direct term (discrete time) resolves its sum.
     zero = [(ZERO_RTOL * n) * m for m in magnitudes.diagonal().tolist()]
     white_list = white.tolist()
-    negligible = [abs(values[i]) <= zero[i] and not white_list[i] for i in range(n_out)]
+    below = [abs(values[i]) <= zero[i] and not white_list[i] for i in range(n_out)]
+    reach_of = [_noise_reach(reach, i) if z else None for i, z in enumerate(below)]
+    negligible = [r is not None and r[0] != "reached" for r in reach_of]
+    exact = [r is not None and r[0] == "exact" for r in reach_of]
     cov = form_total[:n_out, :n_out].copy()
     err = form_error[:n_out, :n_out]
-    if any(negligible):
+    if any(below):
         err = err.copy()
-        for i in (i for i, z in enumerate(negligible) if z):
+        for i in (i for i, z in enumerate(below) if z):
             err[i, i] = max(err[i, i], zero[i])
             cov[i, i] = max(cov[i, i], 0.0)
+        for i in (i for i, z in enumerate(exact) if z):  # y_i ≡ 0: its variance and covariances are exact zeros
+            cov[i, :] = cov[:, i] = 0.0
+            err[i, :] = err[:, i] = 0.0
     if discrete:
         cov += extra
         err = err + np.abs(extra) * 4 * _EPS
@@ -1308,12 +1323,24 @@ def _result(names, n, form_total, form_error, magnitudes, white, white_derivativ
         for i, is_white in enumerate(white_derivative.tolist()):
             v, e, z = max(values[n_out + i], 0.0), errors[n_out + i], zero[n_out + i]
             estimate = 0.0 if is_white or e == 0 else e / max(v, z) if max(v, z) > 0 else math.inf
+            if exact[i]:  # the derivative of an output that is exactly 0
+                v, estimate = 0.0, 0.0
             d_list.append(estimate)
             dvar_list.append(math.inf if is_white else v if estimate <= rtol else math.nan)
         dvar, d_estimate = np.array(dvar_list), np.array(d_list)
 
     err = err + (0.5 * _EPS) * np.abs(cov)  # the value itself is rounded to float64
-    _check_accuracy(names, cov, err, [w or z for w, z in zip(white_list, negligible)], rtol)
+    for i, r in enumerate(reach_of):
+        if r is not None and r[0] == "reached":
+            v, e = float(cov[i, i]), float(err[i, i])
+            estimate = e / v if v > 0 else math.inf
+            if not estimate <= rtol:
+                raise AccuracyError(
+                    f"the variance of output {names[i]!r} is not resolved: the solve gives {v:.3g} [output unit²], "
+                    f"below the rounding {zero[i]:.3g} [output unit²] of the terms it is summed from, yet the noise "
+                    f"reaches it (a Markov parameter C Aᵏ B is {r[1]:.1e} times its rounding); write each stiff "
+                    "coordinate in a state of its own, or rescale the states", output=names[i], estimate=estimate)
+    _check_accuracy(names, cov, err, [w or z for w, z in zip(white_list, below)], rtol)
     if np.count_nonzero(white):
         cov[white, :] = np.nan
         cov[:, white] = np.nan
@@ -1322,6 +1349,60 @@ def _result(names, n, form_total, form_error, magnitudes, white, white_derivativ
         err[:, white] = 0.0
     return CovarianceResult(tuple(names), cov, state, dvar, residual, err, removed, dt,
                             tuple(name for name, z in zip(names, negligible) if z), d_estimate)
+
+
+def _integers(m):
+    """The entries of a float64 matrix as Python integers, all times one power of 2 (exact), as an object array."""
+    flat = np.asarray(m, dtype=float).ravel().tolist()
+    parts = [math.frexp(x) for x in flat]
+    low = min((e for x, (_, e) in zip(flat, parts) if x != 0), default=0)
+    return np.array([int(f * 2**53) << (e - low) if x != 0 else 0 for x, (f, e) in zip(flat, parts)],
+                    dtype=object).reshape(np.shape(m))
+
+
+def _noise_reach(reach, i):
+    r"""Whether the noise reaches output ``i``: ``("exact",)``, ``("rounding",)`` or ``("reached", ratio)``.
+
+    ``"exact"``: every Markov parameter :math:`c_i A^k B_j` (:math:`k < n`, every input :math:`j` that
+    carries noise) is an exact zero, evaluated in integers from the float64 entries (each a dyadic
+    rational, so without rounding): :math:`y_i \equiv 0` (Cayley–Hamilton), with delays too; a block
+    structure gives these zeros. ``"rounding"``: each :math:`\lVert c_i A^k B W^{1/2}\rVert` (each delayed
+    column on its own) is within ``DECOUPLED_ROUNDING`` times its rounding bound :math:`(k+2)\,n\,\epsilon
+    \,|c_i||A|^k|B||W^{1/2}|`, the rule by which a marginal mode is split off as not reaching the outputs:
+    the noise reaches the output only through couplings at the rounding level of the matrices, and its
+    variance, quadratic in them, is of order :math:`\epsilon^2` of the magnitudes, far below the zero level.
+    Otherwise the output is reached, with the largest ratio of a Markov parameter to its bound.
+    """
+    a, b, c, w, delayed = reach
+    n = a.shape[0]
+    live = np.flatnonzero(np.any(w != 0, axis=1))
+    if live.size == 0 or n == 0 or not np.count_nonzero(c[i]):
+        return ("exact",)
+    a_int, b_int = _integers(a), _integers(b[:, live])
+    row = _integers(c[i])
+    for _ in range(n):
+        if any(row.dot(b_int)):
+            break
+        row = row.dot(a_int)
+    else:
+        return ("exact",)
+    if delayed:
+        b_noise = b[:, live] * np.sqrt(np.abs(np.diag(w)[live]))
+    else:
+        b_noise = b @ _psd_sqrt(w)
+    a_abs, b_abs = np.abs(a), np.abs(b_noise)
+    row, row_abs = c[i].astype(float), np.abs(c[i]).astype(float)
+    worst = 0.0
+    for k in range(n):
+        markov = float(np.linalg.norm(row @ b_noise))
+        bound = (k + 2) * n * _EPS * float(np.linalg.norm(row_abs @ b_abs))
+        if markov > 0:
+            worst = max(worst, markov / bound if bound > 0 else math.inf)
+        top = float(np.max(row_abs @ a_abs, initial=0.0))
+        if not top > 0 or not math.isfinite(top):
+            break
+        row, row_abs = (row @ a) / top, (row_abs @ a_abs) / top  # the power divided out: no overflow
+    return ("rounding",) if worst <= DECOUPLED_ROUNDING else ("reached", worst)
 
 
 def _white_noise_paths(b, c, d, w, groups, discrete):
