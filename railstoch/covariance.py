@@ -564,6 +564,9 @@ def _split_marginal(system, a, b_noise, c, discrete, modes):
     if not discrete:
         bad = np.arange(eig.size) >= n1  # the ordered form: the marginal modes last
         _check_reordering(system, eig[n1:], eigenvalues[marginal])
+    elif n1 == eig.size:  # the reordered form's own rounding put every |λ| inside the margin
+        raise _extreme_error(system, "its marginal modes cannot be split off to working precision (the reordered "
+                                     f"Schur form has |λ| < 1 for every eigenvalue, {format_eigenvalues(eig)})")
     t11, t12, t22 = t[:n1, :n1], t[:n1, n1:], t[n1:, n1:]
     u1, u2 = u[:, :n1], u[:, n1:]
     y = scipy.linalg.solve_sylvester(t11, -t22, -t12) if n1 else np.zeros((0, t22.shape[0]))
