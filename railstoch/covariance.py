@@ -64,6 +64,7 @@ from __future__ import annotations
 import dataclasses
 import math
 import numbers
+import warnings
 
 import control as ct
 import numpy as np
@@ -747,7 +748,12 @@ def _split_error(solver, t11, p, b1, w, groups, rows1, split):
     bound = np.empty(g_rows.shape[0])
     for i, g in enumerate(g_rows):
         q = np.outer(g, g)
-        gram = scipy.linalg.solve_discrete_lyapunov(t11.T, q) if discrete else adjoint.solve(q)
+        if discrete:
+            with warnings.catch_warnings():  # an ill-conditioned Stein solve: a large Gramian, a large bound
+                warnings.simplefilter("ignore", scipy.linalg.LinAlgWarning)
+                gram = scipy.linalg.solve_discrete_lyapunov(t11.T, q)
+        else:
+            gram = adjoint.solve(q)
         total = np.sum(d_t * np.abs(gram @ t11 @ p if discrete else gram @ p))
         total += float(d_g[i] @ np.abs(p @ g))
         for phi, b_k, w_kl, b_l, db_k, db_l, delta in pieces:

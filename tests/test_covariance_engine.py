@@ -704,3 +704,201 @@ def test_output_psd_that_float64_cannot_resolve_is_refused_not_returned():
         rs.output_psd(system, "M_1", [1.0, 10.0], sides="one", per="rad", delays=delays)
     assert info.value.output == "M_1"
     assert _psd_by_mpmath(system, "M_1", 1.0, delays, 250) == pytest.approx(8.5434e4, rel=1e-4)  # the reference
+
+
+# -- the split's own rounding, and outputs below the rounding of their terms ---------------------
+def mp_stable_variance(a, b, c, *, cut, w=None, delays=None, discrete=False, dps=50):
+    r"""σ² of output row ``c`` from the stable part of (A, B) alone, exactly for these float64 matrices.
+
+    The Riesz projector Π onto the eigenvalues left of ``cut`` (inside |λ| < ``cut`` in discrete time,
+    for real eigenvalues there) is (I − sign(A − cut I))/2, the matrix sign function by Newton's iteration
+    in mpmath (robust for Jordan blocks and complex pairs, no eigenvectors). The stable part solves the
+    Lyapunov (Stein) equation of A' = A − (I − Π) (the removed modes moved left by 1, or to 0 in discrete
+    time: the stable part is unchanged) with Π B. ``delays`` = (Δ [s], column k, column l) adds the
+    delayed pair e^{A'Δ} X_kl and its transpose (continuous time).
+    """
+    mpmath.mp.dps = dps
+    n = a.shape[0]
+    am, bm, cm = (mpmath.matrix(np.asarray(m, float).tolist()) for m in (a, b, c))
+    x = am - cut * mpmath.eye(n)
+    for _ in range(300):
+        step = (x + mpmath.inverse(x)) / 2
+        done = mpmath.mnorm(step - x, 1) < mpmath.mpf(10) ** (10 - dps) * mpmath.mnorm(step, 1)
+        x = step
+        if done:
+            break
+    pi = (mpmath.eye(n) - x) / 2
+    shifted = am * pi if discrete else am - (mpmath.eye(n) - pi)
+    wm = mpmath.eye(b.shape[1]) if w is None else mpmath.matrix(np.asarray(w, float).tolist())
+    bs = pi * bm
+
+    def sylvester(q):  # A' X + X A'ᵀ + Q = 0 (or A' X A'ᵀ − X + Q = 0), Q not symmetric in general
+        k = mpmath.zeros(n * n, n * n)
+        for i in range(n):
+            for j in range(n):
+                for m in range(n):
+                    if discrete:
+                        for l in range(n):
+                            k[i * n + j, m * n + l] += shifted[i, m] * shifted[j, l]
+                    else:
+                        k[i * n + j, m * n + j] += shifted[i, m]
+                        k[i * n + j, i * n + m] += shifted[j, m]
+                if discrete:
+                    k[i * n + j, i * n + j] -= 1
+        v = mpmath.lu_solve(k, mpmath.matrix([-q[i, j] for i in range(n) for j in range(n)]))
+        return mpmath.matrix([[v[i * n + j] for j in range(n)] for i in range(n)])
+
+    if delays is None:
+        p = sylvester(bs * wm * bs.T)
+    else:
+        delta, first, second = delays
+        b1, b2 = bs[:, first], bs[:, second]
+        p = sylvester(b1 * b1.T) + sylvester(b2 * b2.T)
+        cross = mpmath.expm(shifted * delta) * sylvester(b1 * b2.T)
+        p = p + cross + cross.T
+    return float((cm * p * cm.T)[0, 0])
+
+
+def _integrator_lag_slow_mode(s, seed):
+    """ẋ₁ = 0 (an integrator the noise does not excite), ẋ₂ = x₁ − s x₂ + x₃, ẋ₃ = −x₃ + w, y = s x₂, in
+    coordinates rotated by a seeded random orthogonal Q (unrotated for ``seed=None``). The stable part
+    has σ² = s/(2(1 + s)) (the lag s/(p + s) on the slow mode 1/(p + 1)); rotated, the float64 matrices
+    differ from it by their rounding, so the reference is their own stable part, in mpmath."""
+    a = np.array([[0.0, 0.0, 0.0], [1.0, -s, 1.0], [0.0, 0.0, -1.0]])
+    b, c = np.array([[0.0], [0.0], [1.0]]), np.array([[0.0, s, 0.0]])
+    if seed is not None:
+        q, _ = np.linalg.qr(np.random.default_rng(seed).standard_normal((3, 3)))
+        a, b, c = q @ a @ q.T, q @ b, c @ q.T
+    return a, b, c
+
+
+@pytest.mark.parametrize("s", [1e6, 1e8, 1e10, 1e12, 1e14])
+@pytest.mark.parametrize("seed", [None, 2, 11])
+def test_the_split_of_a_rotated_stiff_model_carries_its_own_rounding_into_the_estimate(s, seed):
+    # Rotated, the Schur form and the decoupling solve that split off the integrator have a backward
+    # error of ε s, which moves the slow mode's σ² by about ε s: 3e-10 at s = 1e6 … 2e-2 at 1e14. That
+    # error used to be missing from the estimate (1e-16); now the first-order bound of _split_error
+    # holds it (measured 1.1 to 80 times the true error). The reference is the stable part of the very
+    # float64 matrices; its own error (50 digits, ~1e-30) and its rounding to float64 are below 2ε.
+    a, b, c = _integrator_lag_slow_mode(s, seed)
+    system = ct.ss(a, b, c, 0.0, inputs=["w"], outputs=["y"])
+    exact = mp_stable_variance(a, b, c, cut=-0.25)
+    loose = rs.covariance(system, rtol=0.5)  # the value and its estimate, whatever they are
+    true_error = abs(loose.variance("y") / exact - 1)
+    assert loose.removed_modes.size == 1
+    assert true_error <= loose.relative_error("y") + 2 * np.finfo(float).eps
+    if seed is None:
+        # Block coordinates: the Schur vectors are a permutation, the split is exact, its bound ~ε_ld.
+        assert loose.variance("y") == pytest.approx(s / (2 * (1 + s)), rel=4 * np.finfo(float).eps)
+        assert loose.relative_error("y") < 1e-15
+    try:
+        strict = rs.covariance(system)  # the default rtol, 1e-8
+    except rs.AccuracyError as exc:
+        assert exc.output == "y" and "\n" not in str(exc)
+        assert true_error > 1e-10  # (refused only where the split's rounding is of that order at least)
+        return
+    assert abs(strict.variance("y") / exact - 1) <= 1e-8
+
+
+@pytest.mark.parametrize("lag", [1e6, 1e8, 1e10])
+@pytest.mark.parametrize("seed", [3, 5, 6])
+def test_a_seen_integrator_the_noise_does_not_excite_behind_a_rotated_lag(lag, seed):
+    # Five states: a stable part with a lag of rate `lag` fed by an integrator x₅ (A[0, 4] = lag) that
+    # the noise does not excite (B[4] = 0): the stationary σ² is that of the stable part. In random
+    # orthogonal coordinates this was up to 28 % off at a lag of 1e10 with an estimate of 2e-16; the
+    # block-coordinate twin is exact, with an estimate near ε, and keeps its result.
+    rng = np.random.default_rng(seed)
+    stable = -np.diag(np.r_[lag, rng.uniform(0.5, 5, 3)]) + 0.3 * np.triu(rng.standard_normal((4, 4)), 1)
+    b = np.vstack([rng.standard_normal((4, 1)), np.zeros((1, 1))])
+    c = np.hstack([rng.standard_normal((1, 4)), np.zeros((1, 1))])
+    c[0, 0] *= lag
+    a = scipy.linalg.block_diag(stable, np.zeros((1, 1)))
+    a[0, 4] = lag
+    q, _ = np.linalg.qr(rng.standard_normal((5, 5)))
+    alone = rs.covariance(ct.ss(stable, b[:4], c[:, :4], 0.0)).variance("y[0]")
+    block = rs.covariance(ct.ss(a, b, c, 0.0))
+    assert block.removed_modes.size == 1
+    assert block.variance("y[0]") == alone  # the split is exact in block coordinates: the same numbers
+    assert block.relative_error("y[0]") < 1e-15
+    ar, br, cr = q @ a @ q.T, q @ b, c @ q.T
+    try:
+        rotated = rs.covariance(ct.ss(ar, br, cr, 0.0), rtol=0.5)
+    except rs.RailstochError:  # refused (the split not resolved, or not even to 50 %): never a wrong number
+        return
+    exact = mp_stable_variance(ar, br, cr, cut=-0.25)
+    # the reference's error and rounding below 2ε, as above
+    assert abs(rotated.variance("y[0]") / exact - 1) <= rotated.relative_error("y[0]") + 2 * np.finfo(float).eps
+
+
+@pytest.mark.parametrize("s", [1e8, 1e10])
+@pytest.mark.parametrize("seed", [1, 2])
+def test_the_split_bound_covers_delayed_inputs(s, seed):
+    # The integrator–lag model with two slow modes, driven by one source at two inputs 0.3 s apart:
+    # the split's rounding enters the delayed pair through e^{TΔ} as well (its Fréchet derivative).
+    a = np.array([[0, 0, 0, 0], [1, -s, 1, 1], [0, 0, -1.0, 0], [0, 0, 0, -2.0]])
+    b, c = np.array([[0, 0], [0, 0], [1.0, 0], [0, 1.0]]), np.array([[0, s, 0, 0]])
+    q, _ = np.linalg.qr(np.random.default_rng(seed).standard_normal((4, 4)))
+    a, b, c = q @ a @ q.T, q @ b, c @ q.T
+    cov = rs.covariance(ct.ss(a, b, c, 0.0, inputs=["w1", "w2"], outputs=["y"]),
+                        delays={"w1": 0.0, "w2": 0.3}, rtol=0.5)
+    exact = mp_stable_variance(a, b, c, cut=-0.25, delays=(0.3, 0, 1))
+    assert cov.removed_modes.size == 1
+    # the reference's error and rounding below 2ε, as above
+    assert abs(cov.variance("y") / exact - 1) <= cov.relative_error("y") + 2 * np.finfo(float).eps
+
+
+@pytest.mark.parametrize("gain", [1e2, 1e4])
+@pytest.mark.parametrize("seed", [1, 2])
+def test_the_split_bound_covers_discrete_time(gain, seed):
+    # x₁ constant (λ = 1, not excited) seen by y through x₂ (λ = 0.1) with a gain g, which a slow excited
+    # mode x₃ (λ = 0.99) drives too; rotated, the split's rounding grows with g (‖A‖ ≈ g).
+    a = np.array([[1.0, 0, 0], [gain, 0.1, gain], [0, 0, 0.99]])
+    b, c = np.array([[0], [0], [1.0]]), np.array([[0, 1.0, 0]])
+    q, _ = np.linalg.qr(np.random.default_rng(seed).standard_normal((3, 3)))
+    a, b, c = q @ a @ q.T, q @ b, c @ q.T
+    try:
+        cov = rs.covariance(ct.ss(a, b, c, 0.0, 0.01, inputs=["w"], outputs=["y"]), rtol=0.5)
+    except rs.SignalError as exc:  # the reordering cannot tell the mode at 1 from the margin: refused
+        assert "cannot be split off to working precision" in str(exc)
+        return
+    exact = mp_stable_variance(a, b, c, cut=0.995, discrete=True)
+    assert cov.removed_modes.size == 1
+    # the reference's error and rounding below 2ε, as above
+    assert abs(cov.variance("y") / exact - 1) <= cov.relative_error("y") + 2 * np.finfo(float).eps
+
+
+@pytest.mark.parametrize("s", [1e8, 1e10, 1e12])
+def test_an_output_the_noise_reaches_below_the_rounding_of_its_terms_is_refused(s):
+    # ẋ₁ = −s x₁ + x₂, ẋ₂ = −x₂ + w, y = s x₁: stable, σ² = s/(2(1 + s)) ≈ 1/2. Rotated, y is the
+    # difference of terms of size s² |P| ≈ s², so its variance lies below their float64 rounding
+    # (n ε s² = 2.2 at 1e8): it used to be listed in `negligible` as 0.50004 (1e8), 0.132 (1e10) and
+    # 2464 (1e12), with a relative error of 4.4 and more. The noise reaches it (C A B = s), so it is
+    # an AccuracyError naming it.
+    a = np.array([[-s, 1.0], [0.0, -1.0]])
+    q, _ = np.linalg.qr(np.random.default_rng(1).standard_normal((2, 2)))
+    system = ct.ss(q @ a @ q.T, q @ [[0.0], [1.0]], [[s, 0.0]] @ q.T, 0.0, inputs=["w"], outputs=["y"])
+    with pytest.raises(rs.AccuracyError, match=r"^the variance of output 'y' is not resolved: .* \[output unit²\], "
+                                               r"below the rounding .* yet the noise reaches it") as info:
+        rs.covariance(system)
+    assert info.value.output == "y" and "\n" not in str(info.value) and info.value.estimate >= 1
+
+
+def test_an_output_the_noise_cannot_reach_is_an_exact_zero():
+    # A block structure: y₂ sees x₂, which neither the noise nor x₁ drives; y₃ sees x₃, driven by x₂ only.
+    # Every Markov parameter of y₂ and y₃ is an exact zero, so σ² = 0 exactly, with error 0 and relative
+    # error 0 (it was nan: 0 · inf), and so are their covariances and the variance of their derivatives.
+    # The same through the general route (two inputs) and through the split of a marginal mode.
+    a = np.array([[-1.0, 0.0, 0.0], [0.0, -2.0, 0.0], [0.0, 3.0, -1e9]])
+    c = np.array([[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1e9]])
+    for b, w in (([[1.0], [0.0], [0.0]], None), ([[1.0, 2.0], [0.0, 0.0], [0.0, 0.0]], [[1.0, 0.5], [0.5, 2.0]])):
+        cov = rs.covariance(ct.ss(a, b, c, 0.0, outputs=["y1", "y2", "y3"]), noise_intensity=w)
+        assert cov.negligible == ("y2", "y3")
+        for name in ("y2", "y3"):
+            assert cov.variance(name) == 0.0 and cov.relative_error(name) == 0.0 and cov.derivative_std(name) == 0.0
+            assert cov.covariance("y1", name) == 0.0
+        assert "y1" not in cov.negligible and cov.variance("y1") > 0
+    marginal = np.array([[0.0, 0.0, 0.0], [0.0, -2.0, 0.0], [1.0, 0.0, -1.0]])  # x₁ an integrator, not excited
+    cov = rs.covariance(ct.ss(marginal, [[0.0], [0.0], [1.0]], [[0.0, 1.0, 0.0], [0.0, 0.0, 1.0]], 0.0,
+                              outputs=["y2", "y3"]))
+    assert cov.removed_modes.size == 1 and cov.negligible == ("y2",) and cov.variance("y2") == 0.0
+    assert cov.variance("y3") == pytest.approx(0.5, rel=1e-15)  # ẋ₃ = −x₃ + w: 1/2, to rounding
