@@ -14,6 +14,11 @@
     the covariance of M1 and M2 with exact delays against quadrature of their cross-spectral
     density with the exact phase, at equal accuracy (both within 1e-9 of each other).
     Goal: >= 100x faster.
+(c) A marginal mode to split off: the drive written with the wheelset's rotation angle as a state
+    (a zero eigenvalue no output sees), in the 12-state chain at 20 m/s, against the built-in
+    11-state chain without it (the same σ_M): the cost of the ordered Schur form, the decoupling,
+    the reach test and the first-order bound of the split's own rounding, which only such a model
+    pays. Shown with its error estimate (the bound included).
 
 Timings are the best of a few repetitions (``time.perf_counter``); the numbers depend on the
 machine, the ratios much less.
@@ -62,6 +67,21 @@ def wheelset_pair(speed=20.0, wheelbase=2.6):
     return ct.ss(pair.A, pair.B, pair.C, pair.D, inputs=["w1", "w2"], outputs=["M1", "M2"]), wheelbase / speed
 
 
+def angle_drive_system(speed=20.0):
+    """The chain with the drive written as x = [θ, φ_k, θ̇, φ̇_k]: φ_k enters no force and no output."""
+    sc = rs.default_scenario()
+    mech = rs.drive_mechanics(sc.drive, sc.adhesion, sc.vehicle.wheel_radius)
+    minv = np.linalg.inv(mech.mass)
+    n = len(mech.coordinates)
+    a = np.block([[np.zeros((n, n)), np.eye(n)], [-minv @ mech.stiffness, -minv @ mech.damping]])
+    b = np.vstack([np.zeros((n, 1)), minv @ mech.input_matrix])
+    cq, cv, _, d = mech.output_matrices()
+    m = [o.name for o in mech.outputs].index("M")
+    angles = ct.ss(a, b, np.hstack([cq, cv])[[m]], d[[m]], inputs=["T"], outputs=["M"], name="angle_drive")
+    return (rs.track_vehicle_system(sc, speed, drive=angles, outputs=["M"]),
+            rs.track_vehicle_system(sc, speed, outputs=["M"]))
+
+
 def main():
     sys = hertz_system()
     a = np.asarray(sys.A)
@@ -102,6 +122,16 @@ def main():
     print(f"(b) delayed pair ({pair.nstates} states, tau = {tau:.3f} s): covariance {t_exact * 1e3:.2f} ms, "
           f"quadrature {t_quad * 1e3:.0f} ms, ratio {t_quad / t_exact:.0f}x (goal >= 100); "
           f"agreement {agreement:.1e} of sigma1 sigma2, rho(M1, M2) = {cov.correlation('M1', 'M2'):.4f}")
+
+    split, plain = angle_drive_system()
+    n_split = 200
+    t_split, with_angle = best_of(lambda: [rs.covariance(split, "M") for _ in range(n_split)][-1], 5,
+                                  clock=time.thread_time)
+    t_plain, _ = best_of(lambda: [rs.covariance(plain, "M") for _ in range(n_split)][-1], 5, clock=time.thread_time)
+    print(f"(c) rotation angle as a state ({split.nstates} states, {with_angle.removed_modes.size} mode split off): "
+          f"covariance {t_split / n_split * 1e6:.0f} us, without the angle ({plain.nstates} states) "
+          f"{t_plain / n_split * 1e6:.0f} us, ratio {t_split / t_plain:.1f}; "
+          f"estimated relative error of sigma_M^2 {with_angle.relative_error('M'):.1e}")
 
 
 if __name__ == "__main__":

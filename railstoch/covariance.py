@@ -71,7 +71,7 @@ import numpy as np
 import scipy.linalg
 
 from ._errors import AccuracyError, RailstochError, SignalError, StabilityError
-from ._lyapunov import ZERO_RTOL, LyapunovSolver
+from ._lyapunov import _TRSYL, ZERO_RTOL, LyapunovSolver
 
 __all__ = [
     "CovarianceResult",
@@ -724,10 +724,14 @@ def _split_error(solver, t11, p, b1, w, groups, rows1, split):
     # X, Z from the computed residuals, and the part of them that the rounding of those residuals can
     # change, solved from its bound column by column as the residual's own structure has it (a marginal
     # state that A does not couple keeps a zero column).
-    x = scipy.linalg.solve_sylvester(t22, -t11, -e21)
-    z = scipy.linalg.solve_sylvester(-t11, t22, -e12)
-    x_abs = np.abs(x) + np.abs(scipy.linalg.solve_sylvester(t22, -t11, r_a[k:, :k]))
-    z_abs = np.abs(z) + np.abs(scipy.linalg.solve_sylvester(-t11, t22, r_a[:k, k:]))
+    # T₁₁ and T₂₂ are blocks of the ordered real Schur form, quasi-triangular: LAPACK's trsyl solves
+    # T₂₂X − XT₁₁ = −E₂₁ and T₁₁Z − ZT₂₂ = E₁₂ on them directly.
+    def sylvester(left, right, rhs):
+        solution, scale, _ = _TRSYL(left, right, rhs, "N", "N", -1)
+        return solution / scale
+
+    x_abs = np.abs(sylvester(t22, t11, -e21)) + np.abs(sylvester(t22, t11, r_a[k:, :k]))
+    z_abs = np.abs(sylvester(t11, t22, e12)) + np.abs(sylvester(t11, t22, r_a[:k, k:]))
     d_t = np.abs(e11) + r_a[:k, :k] + np.abs(e12) @ x_abs
     d_b = np.abs((b_hat[:k] - b1.astype(ld)).astype(float)) + r_b[:k] + z_abs @ np.abs(b_hat[k:].astype(float))
     d_g = np.abs((g_hat[:, :k] - rows1).astype(float)) + r_g[:, :k] + np.abs(g_hat[:, k:].astype(float)) @ x_abs
