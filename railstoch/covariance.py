@@ -48,7 +48,10 @@ depends on), are split off by an ordered real Schur form and a decoupling Sylves
 solve, and reported in :attr:`CovarianceResult.removed_modes`; they are refused
 only when they would reach an output. A decaying mode is marginal only where its own
 eigenvector residual, in extended precision, cannot separate it from zero: a slow mode
-behind a far stiffer one keeps its variance.
+behind a far stiffer one keeps its variance. The split's own rounding (the reordered Schur
+form, the decoupling solve) is carried into the error estimate by a first-order bound
+(:func:`_split_error`): exact in block coordinates, of order :math:`\epsilon s` relative in
+rotated coordinates with a lag of rate :math:`s`, where the accuracy guard then refuses.
 
 **Accuracy.** Every solve is refined in extended precision until the estimated
 error of each requested variance is below ``rtol`` (relative; see
@@ -56,7 +59,11 @@ error of each requested variance is below ``rtol`` (relative; see
 it cannot be met :class:`~railstoch.AccuracyError` names the output. A negative
 variance is never returned, nor one beyond the float range: a model of extreme
 magnitudes is solved in units scaled by powers of 2 (exact), and a variance that float64
-cannot hold is an :class:`~railstoch.AccuracyError` naming its standard deviation.
+cannot hold is an :class:`~railstoch.AccuracyError` naming its standard deviation. An output
+whose variance lies below the rounding of the terms it is summed from is ``negligible`` only
+where the noise does not reach it (:func:`_noise_reach`): exactly (its Markov parameters are
+exact zeros; its variance is then 0, exactly) or to the rounding of the matrices; one the noise
+reaches is an :class:`~railstoch.AccuracyError` naming it.
 """
 
 from __future__ import annotations
@@ -819,11 +826,14 @@ class CovarianceResult:
     dt : float or None
         Sampling time [s] of a discrete-time system.
     negligible : tuple of str
-        Outputs whose variance is zero to working precision: at most
-        :math:`n\,\epsilon\,(|C||P||C|^T)_{ii}` (ε the float64 unit round-off), a level the
-        rounding of the system's own matrices perturbs it by. Their variance is reported
-        (≥ 0) with that level as its absolute error, and no relative accuracy is asked of it
-        (their ``relative_error`` is then 1 or more): typically an output the noise does not reach.
+        Outputs the noise does not reach. Where every Markov parameter
+        :math:`c_i A^k B` is an exact zero (a block structure), the variance, its covariances and
+        the derivative's variance are exactly 0, with error 0. Where they are only within their
+        rounding (a decoupling that holds to the rounding of rotated matrices), the variance is at
+        most :math:`n\,\epsilon\,(|C||P||C|^T)_{ii}` (ε the float64 unit round-off), reported
+        (≥ 0) with that level as its absolute error, no relative accuracy asked of it (its
+        ``relative_error`` is then 1 or more). An output the noise reaches whose variance lies
+        below that level is not listed here: the call raises :class:`AccuracyError` for it.
     derivative_relative_error : ndarray
         Estimated relative error of each entry of ``derivative_variance`` (0 where infinite).
 
@@ -941,7 +951,9 @@ def covariance(system, outputs=None, *, noise_intensity=None, delays=None, rtol=
     StabilityError
         If a marginal or unstable mode is excited by the noise and seen by an output.
     AccuracyError
-        If the estimated relative error of a requested variance exceeds ``rtol``.
+        If the estimated relative error of a requested variance exceeds ``rtol`` (the rounding of
+        a marginal mode's split included), or the noise reaches an output whose variance lies
+        below the rounding of the terms it is summed from.
     SignalError
         For an unknown output, an undeclared input or an invalid intensity or delay.
 
