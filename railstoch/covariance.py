@@ -711,7 +711,6 @@ def _split_error(solver, t11, p, b1, w, groups, rows1, split):
     discrete = solver.discrete
     ld = np.longdouble
     n, k = a.shape[0], t11.shape[0]
-    norm = np.linalg.norm
     nmat = np.concatenate((u1.astype(ld), np.dot(u1.astype(ld), y.astype(ld)) + u2.astype(ld)), axis=1)
     mmat = np.concatenate((proj, u2.T)).astype(ld)
     gamma = np.dot(mmat, nmat) - np.eye(n, dtype=ld)
@@ -728,10 +727,10 @@ def _split_error(solver, t11, p, b1, w, groups, rows1, split):
     a_hat[k:, k:] -= t22
     e = a_hat.astype(float)
     e11, e12, e21 = e[:k, :k], e[:k, k:], e[k:, :k]
-    # X, Z from the computed residuals, and the part of them that the rounding of those residuals can
-    # change, solved from its bound column by column as the residual's own structure has it (a marginal
-    # state that A does not couple keeps a zero column).
-    # T₁₁ and T₂₂ are blocks of the ordered real Schur form, quasi-triangular: LAPACK's trsyl solves
+    # X and Z from the computed residuals, plus the part that the rounding of those residuals can
+    # change, solved from its bound (keeping the residual's own structure: a marginal state that A does
+    # not couple keeps a zero column, where a normwise bound would spread the others over it). T₁₁ and
+    # T₂₂ are blocks of the ordered real Schur form, quasi-triangular: LAPACK's trsyl solves
     # T₂₂X − XT₁₁ = −E₂₁ and T₁₁Z − ZT₂₂ = E₁₂ on them directly.
     def sylvester(left, right, rhs):
         solution, scale, _ = _TRSYL(left, right, rhs, "N", "N", -1)
