@@ -702,8 +702,10 @@ def _split_error(solver, t11, p, b1, w, groups, rows1, split):
     :math:`J = \int_0^\Delta e^{Ts} F L e^{T(\Delta-s)}\,ds`, the upper right block of
     :math:`\exp(\Delta\,[[T, FL], [0, T]])` (discrete: :math:`\sum_i T^{\Delta-1-i} F L T^i`).
 
-    In block coordinates (every built-in model) the Schur vectors are a permutation and :math:`E` is
-    the rounding of the decoupling solve alone; in rotated coordinates with a stiff lag of rate
+    Where the marginal mode sits in a block of its own and the stable part is triangular (the
+    integrators and lags of the tests) the Schur vectors are a permutation and :math:`E` is the
+    rounding of the decoupling solve alone; a dense stable block rounds at its own (graded) scale;
+    in rotated coordinates with a stiff lag of rate
     :math:`s`, :math:`E \sim \epsilon s`, and so is the bound relative to a slow mode's variance.
     Returns the bound of each row of ``rows1`` [their unit²].
     """
