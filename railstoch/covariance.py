@@ -1074,6 +1074,7 @@ def _general(system, names, a, b, c, d, w, groups, discrete, rtol, *, scaled):
     form_rows = c_long if discrete else np.concatenate((c_long, np.dot(c_long, a.astype(np.longdouble))))
     removed = _NO_MODES
     back = None  # maps the solved coordinates back to the original ones where modes were removed
+    split_share = None  # the split's bound relative to each output's variance, where modes were removed
     solver = LyapunovSolver(a, discrete=discrete) if n else None
     if n:
         modes = _marginal_modes(a, discrete) if _any_marginal(*solver.eigenvalue_parts, discrete) else None
@@ -1096,6 +1097,8 @@ def _general(system, names, a, b, c, d, w, groups, discrete, rtol, *, scaled):
         # part of (A, B, C); its first-order effect on every form is added to the estimate.
         bound = _split_error(solver, a, p, b, w, groups, form_rows, split)
         form_error = form_error + np.sqrt(np.outer(bound, bound))
+        with np.errstate(divide="ignore", invalid="ignore"):
+            split_share = bound[:len(names)] / np.abs(form_total.diagonal()[:len(names)])
     extra = _discrete_direct_terms(a, b, c, d, w, groups) if discrete else None
     state = p if back is None else back @ p @ back.T
     if not scaled:
@@ -1134,6 +1137,15 @@ def _general(system, names, a, b, c, d, w, groups, discrete, rtol, *, scaled):
         return _result(names, n, form_total, form_error, magnitudes, white, white_derivative, rtol, state, residual,
                        removed, float(system.dt) if discrete else None, extra, reach)
     except AccuracyError as exc:
+        if split_share is not None and exc.output in names and exc.estimate is not None:
+            share = float(split_share[names.index(exc.output)])
+            if share > 0.5 * exc.estimate:  # the split's own rounding is most of the error: say so
+                raise AccuracyError(
+                    f"the variance of output {exc.output!r} is accurate to {exc.estimate:.1e} (relative) only, "
+                    f"{rtol:.0e} asked: splitting off the marginal mode(s) {format_eigenvalues(removed)} "
+                    f"{'' if discrete else '[1/s] '}rounds at {share:.1e} of it in these coordinates (a stiff "
+                    "coordinate mixed with the others); write each stiff coordinate in a state of its own, or "
+                    "pass a larger `rtol`", output=exc.output, estimate=exc.estimate) from None
         slow = None if discrete or solver is None else _unresolved_slow_mode(exc, solver, 1.0 if not scaled else alpha,
                                                                              rtol)
         if slow is None:

@@ -795,6 +795,7 @@ def test_the_split_of_a_rotated_stiff_model_carries_its_own_rounding_into_the_es
         strict = rs.covariance(system)  # the default rtol, 1e-8
     except rs.AccuracyError as exc:
         assert exc.output == "y" and "\n" not in str(exc)
+        assert "splitting off the marginal mode(s)" in str(exc)  # the reason: the split, not the solve
         # The bound is at most 80 times the true error in the cases measured (docs/covariance.md), so a
         # refusal at 1e-8 means a true error above 1e-10: never a refusal of an accurate number.
         assert true_error > 1e-10
