@@ -48,7 +48,10 @@ depends on), are split off by an ordered real Schur form and a decoupling Sylves
 solve, and reported in :attr:`CovarianceResult.removed_modes`; they are refused
 only when they would reach an output. A decaying mode is marginal only where its own
 eigenvector residual, in extended precision, cannot separate it from zero: a slow mode
-behind a far stiffer one keeps its variance.
+behind a far stiffer one keeps its variance. The split's own rounding (the reordered Schur
+form, the decoupling solve) is carried into the error estimate by a first-order bound
+(:func:`_split_error`): exact in block coordinates, of order :math:`\epsilon s` relative in
+rotated coordinates with a lag of rate :math:`s`, where the accuracy guard then refuses.
 
 **Accuracy.** Every solve is refined in extended precision until the estimated
 error of each requested variance is below ``rtol`` (relative; see
@@ -56,7 +59,11 @@ error of each requested variance is below ``rtol`` (relative; see
 it cannot be met :class:`~railstoch.AccuracyError` names the output. A negative
 variance is never returned, nor one beyond the float range: a model of extreme
 magnitudes is solved in units scaled by powers of 2 (exact), and a variance that float64
-cannot hold is an :class:`~railstoch.AccuracyError` naming its standard deviation.
+cannot hold is an :class:`~railstoch.AccuracyError` naming its standard deviation. An output
+whose variance lies below the rounding of the terms it is summed from is ``negligible`` only
+where the noise does not reach it (:func:`_noise_reach`): exactly (its Markov parameters are
+exact zeros; its variance is then 0, exactly) or to the rounding of the matrices; one the noise
+reaches is an :class:`~railstoch.AccuracyError` naming it.
 """
 
 from __future__ import annotations
@@ -64,13 +71,14 @@ from __future__ import annotations
 import dataclasses
 import math
 import numbers
+import warnings
 
 import control as ct
 import numpy as np
 import scipy.linalg
 
 from ._errors import AccuracyError, RailstochError, SignalError, StabilityError
-from ._lyapunov import ZERO_RTOL, LyapunovSolver
+from ._lyapunov import _TRSYL, ZERO_RTOL, LyapunovSolver
 
 __all__ = [
     "CovarianceResult",
@@ -564,6 +572,9 @@ def _split_marginal(system, a, b_noise, c, discrete, modes):
     if not discrete:
         bad = np.arange(eig.size) >= n1  # the ordered form: the marginal modes last
         _check_reordering(system, eig[n1:], eigenvalues[marginal])
+    elif n1 == eig.size:  # the reordered form's own rounding put every |λ| inside the margin
+        raise _extreme_error(system, "its marginal modes cannot be split off to working precision (the reordered "
+                                     f"Schur form has |λ| < 1 for every eigenvalue, {format_eigenvalues(eig)})")
     t11, t12, t22 = t[:n1, :n1], t[:n1, n1:], t[n1:, n1:]
     u1, u2 = u[:, :n1], u[:, n1:]
     y = scipy.linalg.solve_sylvester(t11, -t22, -t12) if n1 else np.zeros((0, t22.shape[0]))
@@ -575,7 +586,7 @@ def _split_marginal(system, a, b_noise, c, discrete, modes):
     if not all(m == 0 or (math.isfinite(e) and m <= DECOUPLED_ROUNDING * e) for m, e in zip(markov, bounds)):
         raise _stability_error(system, eig[bad], unstable[bad], discrete,
                                ", excited by the noise and seen at the requested outputs")
-    return t11, u1, y, u2, eig[bad]
+    return t11, u1, y, u2, t22, eig[bad]
 
 
 def _separation(t11, t22):
@@ -660,6 +671,123 @@ def _check_reordering(system, removed, marginal):
                                      f"Schur form has eigenvalue(s) {shown_modes} [1/s] among them)")
 
 
+#: Factor on the first-order bound of the split's own rounding (:func:`_split_error`). The bound takes
+#: every first-order term entry by entry in absolute value, so it is at least the first-order error
+#: itself; 2 covers the higher orders (relative size about ‖E‖/sep, below 1e-6 wherever the bound
+#: passes a tolerance of 1e-8) and the few digits of the float64 Gramians it is formed with.
+SPLIT_SAFETY = 2.0
+
+
+def _split_error(solver, t11, p, b1, w, groups, rows1, split):
+    r"""Bound of the error that the split's rounding adds to each variance :math:`g P g^T` of the kept part.
+
+    The kept model :math:`(T_{11}, B_1, G_1)` (:math:`B_1 = \mathrm{fl}((U_1^T - Y U_2^T) B)`,
+    :math:`G_1 = G U_1`) is the stable part of :math:`(A, B, G)` only up to the rounding of the Schur
+    form, its reordering and the decoupling solve. With :math:`N = [U_1, V]`, :math:`V = U_1 Y + U_2`
+    (exact coordinates :math:`x = N\zeta`) and :math:`M = [U_1^T - Y U_2^T; U_2^T] \approx N^{-1}`,
+    :math:`\Gamma = MN - I`, the exact model in those coordinates is :math:`\hat A = N^{-1} A N =
+    (I - \Gamma + \Gamma^2) M A N`, :math:`\hat B = N^{-1} B`, :math:`\hat G = G N`, all formed in
+    extended precision (plus :math:`(2n+4)\,\epsilon_{ld}` of the magnitudes of the products). Its
+    blocks differ from :math:`\mathrm{diag}(T_{11}, T_{22})` by :math:`E`: the stable part of
+    :math:`\hat A` is, to first order, :math:`(T_{11} + E_{11} + E_{12}X,\; \hat B_1 + Z\hat B_2,\;
+    \hat G_1 + \hat G_2 X)` with :math:`T_{22}X - XT_{11} = -E_{21}`, :math:`ZT_{22} - T_{11}Z = -E_{12}`
+    (the invariant subspaces of :math:`\hat A`, Golub and Van Loan §7.2.4). A change
+    :math:`\delta T, \delta B, \delta g` moves :math:`\sigma^2 = g P g^T = \mathrm{tr}(L Q)`
+    (:math:`T^T L + L T + g^T g = 0`, :math:`Q = B W B^T`) by
+    :math:`2\,\mathrm{tr}(L\,\delta T P) + 2\,\mathrm{tr}(L\,\delta B W B^T) + 2\,\delta g P g^T`
+    (discrete time: :math:`2\,\mathrm{tr}(L\,\delta T P T^T)`, :math:`T^T L T - L + g^T g = 0`); the
+    bound sums each term entry by entry in absolute value, times ``SPLIT_SAFETY``. With delays,
+    :math:`Q` holds the delayed pieces :math:`\Phi B_k W_{kl} B_l^T` (:math:`\Phi = e^{T\Delta}`), whose
+    change :math:`\delta\Phi = \int_0^\Delta e^{T(\Delta-s)}\,\delta T\,e^{Ts}\,ds` enters through
+    :math:`J = \int_0^\Delta e^{Ts} F L e^{T(\Delta-s)}\,ds`, the upper right block of
+    :math:`\exp(\Delta\,[[T, FL], [0, T]])` (discrete: :math:`\sum_i T^{\Delta-1-i} F L T^i`).
+
+    Where the marginal mode sits in a block of its own and the stable part is triangular (the
+    integrators and lags of the tests) the Schur vectors are a permutation and :math:`E` is the
+    rounding of the decoupling solve alone; a dense stable block rounds at its own (graded) scale;
+    in rotated coordinates with a stiff lag of rate
+    :math:`s`, :math:`E \sim \epsilon s`, and so is the bound relative to a slow mode's variance.
+    Returns the bound of each row of ``rows1`` [their unit²].
+    """
+    a, b, rows, t22, u1, y, u2, proj = split
+    discrete = solver.discrete
+    ld = np.longdouble
+    n, k = a.shape[0], t11.shape[0]
+    nmat = np.concatenate((u1.astype(ld), np.dot(u1.astype(ld), y.astype(ld)) + u2.astype(ld)), axis=1)
+    mmat = np.concatenate((proj, u2.T)).astype(ld)
+    gamma = np.dot(mmat, nmat) - np.eye(n, dtype=ld)
+    inverse = mmat - np.dot(gamma, mmat) + np.dot(gamma, np.dot(gamma, mmat))  # N⁻¹ to second order in Γ
+    a_hat = np.dot(inverse, np.dot(a.astype(ld), nmat))
+    b_hat = np.dot(inverse, b.astype(ld))
+    g_hat = np.dot(rows.astype(ld), nmat)
+    ulp = (2 * n + 4) * _LONG_EPS
+    abs_m, abs_n = np.abs(mmat.astype(float)), np.abs(nmat.astype(float))
+    r_a = ulp * (abs_m @ np.abs(a) @ abs_n)
+    r_b = ulp * (abs_m @ np.abs(b))
+    r_g = ulp * (np.abs(rows.astype(float)) @ abs_n)
+    a_hat[:k, :k] -= t11
+    a_hat[k:, k:] -= t22
+    e = a_hat.astype(float)
+    e11, e12, e21 = e[:k, :k], e[:k, k:], e[k:, :k]
+    # X and Z from the computed residuals, plus the part that the rounding of those residuals can
+    # change, solved from its bound (keeping the residual's own structure: a marginal state that A does
+    # not couple keeps a zero column, where a normwise bound would spread the others over it). T₁₁ and
+    # T₂₂ are blocks of the ordered real Schur form, quasi-triangular: LAPACK's trsyl solves
+    # T₂₂X − XT₁₁ = −E₂₁ and T₁₁Z − ZT₂₂ = E₁₂ on them directly.
+    def sylvester(left, right, rhs):
+        solution, scale, _ = _TRSYL(left, right, rhs, "N", "N", -1)
+        return solution / scale
+
+    x_abs = np.abs(sylvester(t22, t11, -e21)) + np.abs(sylvester(t22, t11, r_a[k:, :k]))
+    z_abs = np.abs(sylvester(t11, t22, e12)) + np.abs(sylvester(t11, t22, r_a[:k, k:]))
+    d_t = np.abs(e11) + r_a[:k, :k] + np.abs(e12) @ x_abs
+    d_b = np.abs((b_hat[:k] - b1.astype(ld)).astype(float)) + r_b[:k] + z_abs @ np.abs(b_hat[k:].astype(float))
+    d_g = np.abs((g_hat[:, :k] - rows1).astype(float)) + r_g[:, :k] + np.abs(g_hat[:, k:].astype(float)) @ x_abs
+    if not np.all(np.isfinite(d_t)) or not np.all(np.isfinite(d_b)) or not np.all(np.isfinite(d_g)):
+        return np.full(rows1.shape[0], math.inf)
+
+    # The pieces of Q: (Φ or None, B_k, W_kl, B_l, δB_k, δB_l, Δ), as the solve assembles them.
+    pieces = []
+    for i, (tau_k, idx_k) in enumerate(groups):
+        for tau_l, idx_l in groups[i:]:
+            w_kl = _block(w, idx_k, idx_l)
+            if np.count_nonzero(w_kl):
+                delta = tau_l - tau_k
+                phi = None if delta == 0 else _transition(solver, t11, delta)[0].astype(float)
+                pieces.append((phi, b1[:, idx_k], w_kl, b1[:, idx_l], d_b[:, idx_k], d_b[:, idx_l], delta))
+    adjoint = None if discrete else solver.transposed()
+    g_rows = rows1.astype(float)
+    bound = np.empty(g_rows.shape[0])
+    for i, g in enumerate(g_rows):
+        q = np.outer(g, g)
+        if discrete:
+            with warnings.catch_warnings():  # an ill-conditioned Stein solve: a large Gramian, a large bound
+                warnings.simplefilter("ignore", scipy.linalg.LinAlgWarning)
+                gram = scipy.linalg.solve_discrete_lyapunov(t11.T, q)
+        else:
+            gram = adjoint.solve(q)
+        total = np.sum(d_t * np.abs(gram @ t11 @ p if discrete else gram @ p))
+        total += float(d_g[i] @ np.abs(p @ g))
+        for phi, b_k, w_kl, b_l, db_k, db_l, delta in pieces:
+            if phi is None:  # a variance piece B_k W_kk B_kᵀ
+                total += np.sum(db_k * np.abs(gram @ b_k @ w_kl))
+                continue
+            # A delayed pair and its transpose: both B's and the transition change.
+            total += np.sum(db_k * np.abs(phi.T @ gram @ b_l @ w_kl.T)) + np.sum(db_l * np.abs(gram @ phi @ b_k @ w_kl))
+            fl = (b_k @ w_kl @ b_l.T) @ gram
+            if discrete:
+                powers = [np.eye(k)]
+                for _ in range(int(delta) - 1):
+                    powers.append(powers[-1] @ t11)
+                j = sum(powers[int(delta) - 1 - m] @ fl @ powers[m] for m in range(int(delta)))
+            else:
+                block = np.block([[t11, fl], [np.zeros((k, k)), t11]])
+                j = _expm_long(block, delta).astype(float)[:k, k:]
+            total += np.sum(d_t * np.abs(j.T))
+        bound[i] = 2.0 * SPLIT_SAFETY * total
+    return bound
+
+
 # -- the result --------------------------------------------------------------------------------
 def output_index(outputs, name):
     """Position of output ``name`` in ``outputs``, or a :class:`SignalError` naming the outputs."""
@@ -699,11 +827,14 @@ class CovarianceResult:
     dt : float or None
         Sampling time [s] of a discrete-time system.
     negligible : tuple of str
-        Outputs whose variance is zero to working precision: at most
-        :math:`n\,\epsilon\,(|C||P||C|^T)_{ii}` (ε the float64 unit round-off), a level the
-        rounding of the system's own matrices perturbs it by. Their variance is reported
-        (≥ 0) with that level as its absolute error, and no relative accuracy is asked of it
-        (their ``relative_error`` is then 1 or more): typically an output the noise does not reach.
+        Outputs the noise does not reach. Where every Markov parameter
+        :math:`c_i A^k B` is an exact zero (a block structure), the variance, its covariances and
+        the derivative's variance are exactly 0, with error 0. Where they are only within their
+        rounding (a decoupling that holds to the rounding of rotated matrices), the variance is at
+        most :math:`n\,\epsilon\,(|C||P||C|^T)_{ii}` (ε the float64 unit round-off), reported
+        (≥ 0) with that level as its absolute error, no relative accuracy asked of it (its
+        ``relative_error`` is then 1 or more). An output the noise reaches whose variance lies
+        below that level is not listed here: the call raises :class:`AccuracyError` for it.
     derivative_relative_error : ndarray
         Estimated relative error of each entry of ``derivative_variance`` (0 where infinite).
 
@@ -770,7 +901,9 @@ class CovarianceResult:
         v = self.matrix[i, i]
         if not math.isfinite(v):
             return 0.0
-        return float(self.error[i, i] / v) if v > 0 else float(self.error[i, i] > 0) * math.inf
+        if v > 0:
+            return float(self.error[i, i] / v)
+        return math.inf if self.error[i, i] > 0 else 0.0  # an exact zero (an output the noise cannot reach)
 
     def derivative_std(self, name):
         """Standard deviation of the time derivative of ``name`` [unit/s]; ``inf`` if not finite."""
@@ -819,7 +952,9 @@ def covariance(system, outputs=None, *, noise_intensity=None, delays=None, rtol=
     StabilityError
         If a marginal or unstable mode is excited by the noise and seen by an output.
     AccuracyError
-        If the estimated relative error of a requested variance exceeds ``rtol``.
+        If the estimated relative error of a requested variance exceeds ``rtol`` (the rounding of
+        a marginal mode's split included), or the noise reaches an output whose variance lies
+        below the rounding of the terms it is summed from.
     SignalError
         For an unknown output, an undeclared input or an invalid intensity or delay.
 
@@ -932,20 +1067,23 @@ def _general(system, names, a, b, c, d, w, groups, discrete, rtol, *, scaled):
         if not discrete:
             groups = [(tau / alpha, idx) for tau, idx in groups]
     white, white_derivative = _white_noise_paths(b, c, d, w, groups, discrete)
+    reach = (a, b, c, w, len(groups) > 1)  # the whole model, for the outputs below their zero level
 
     # The forms C P Cᵀ and C A P Aᵀ Cᵀ are evaluated in extended precision; so is C A.
     c_long = c.astype(np.longdouble)
     form_rows = c_long if discrete else np.concatenate((c_long, np.dot(c_long, a.astype(np.longdouble))))
     removed = _NO_MODES
     back = None  # maps the solved coordinates back to the original ones where modes were removed
+    split_share = None  # the split's bound relative to each output's variance, where modes were removed
     solver = LyapunovSolver(a, discrete=discrete) if n else None
     if n:
         modes = _marginal_modes(a, discrete) if _any_marginal(*solver.eigenvalue_parts, discrete) else None
         if modes is not None and np.any(modes[1]):
             b_noise = b @ _psd_sqrt(w)
-            t11, u1, y_dec, u2, removed = _split_marginal(system, a, b_noise, c, discrete, modes)
+            t11, u1, y_dec, u2, t22, removed = _split_marginal(system, a, b_noise, c, discrete, modes)
             # ζ₁ = (U₁ᵀ − Y U₂ᵀ) x; the outputs see x through C U₁ ζ₁ once the marginal part is gone.
             proj = u1.T - y_dec @ u2.T
+            split = (a, b, form_rows, t22, u1, y_dec, u2, proj)
             a, b, c = t11, proj @ b, c @ u1
             form_rows = form_rows @ u1.astype(np.longdouble)
             back = u1
@@ -954,6 +1092,13 @@ def _general(system, names, a, b, c, d, w, groups, discrete, rtol, *, scaled):
 
     p, form_total, form_error, residual, magnitudes = _state_covariance(solver, a, b, w, groups, form_rows,
                                                                        rtol, n)
+    if back is not None and n:
+        # The split's own rounding: the kept model (T₁₁, (U₁ᵀ − Y U₂ᵀ)B, C U₁) is not exactly the stable
+        # part of (A, B, C); its first-order effect on every form is added to the estimate.
+        bound = _split_error(solver, a, p, b, w, groups, form_rows, split)
+        form_error = form_error + np.sqrt(np.outer(bound, bound))
+        with np.errstate(divide="ignore", invalid="ignore"):
+            split_share = bound[:len(names)] / np.abs(form_total.diagonal()[:len(names)])
     extra = _discrete_direct_terms(a, b, c, d, w, groups) if discrete else None
     state = p if back is None else back @ p @ back.T
     if not scaled:
@@ -990,8 +1135,17 @@ def _general(system, names, a, b, c, d, w, groups, discrete, rtol, *, scaled):
         extra = extra * np.multiply.outer(gamma * beta, gamma * beta) if discrete else None
     try:
         return _result(names, n, form_total, form_error, magnitudes, white, white_derivative, rtol, state, residual,
-                       removed, float(system.dt) if discrete else None, extra)
+                       removed, float(system.dt) if discrete else None, extra, reach)
     except AccuracyError as exc:
+        if split_share is not None and exc.output in names and exc.estimate is not None:
+            share = float(split_share[names.index(exc.output)])
+            if share > 0.5 * exc.estimate:  # the split's own rounding is most of the error: say so
+                raise AccuracyError(
+                    f"the variance of output {exc.output!r} is accurate to {exc.estimate:.1e} (relative) only, "
+                    f"{rtol:.0e} asked: splitting off the marginal mode(s) {format_eigenvalues(removed)} "
+                    f"{'' if discrete else '[1/s] '}rounds at {share:.1e} of it in these coordinates (a stiff "
+                    "coordinate mixed with the others); write each stiff coordinate in a state of its own, or "
+                    "pass a larger `rtol`", output=exc.output, estimate=exc.estimate) from None
         slow = None if discrete or solver is None else _unresolved_slow_mode(exc, solver, 1.0 if not scaled else alpha,
                                                                              rtol)
         if slow is None:
@@ -1096,7 +1250,8 @@ def _one_source(system, names, rows, noise_intensity, rtol):
         white = np.zeros(n_out, dtype=bool)
         white_derivative = _white_noise_paths(b, c, d, np.array([[weight]]), _ONE_GROUP, False)[1]
         return _result(names, n, forms, errors, ref.magnitudes, white, white_derivative, rtol,
-                       ref.solution.astype(float), ref.residual, _NO_MODES, None, None)
+                       ref.solution.astype(float), ref.residual, _NO_MODES, None, None,
+                       (a, b, c, np.array([[weight]]), False))
     # As _result does, for outputs without white parts.
     values, errs = forms.diagonal().tolist(), errors.diagonal().tolist()
     zero_rtol = ZERO_RTOL * n
@@ -1108,7 +1263,8 @@ def _one_source(system, names, rows, noise_intensity, rtol):
     if any(abs(values[i]) <= zero[i] for i in range(n_out)):  # an output the noise does not reach
         white = np.zeros(n_out, dtype=bool)
         return _result(names, n, forms, errors, ref.magnitudes, white, white, rtol,
-                       ref.solution.astype(float), ref.residual, _NO_MODES, None, None)
+                       ref.solution.astype(float), ref.residual, _NO_MODES, None, None,
+                       (a, b, c, np.array([[weight]]), False))
     dvar, d_estimate = [], []
     for i in range(n_out, 2 * n_out):
         v, e, z = max(values[i], 0.0), errs[i], zero[i]
@@ -1161,27 +1317,37 @@ def _check_finite(system, *matrices):
 
 
 def _result(names, n, form_total, form_error, magnitudes, white, white_derivative, rtol, state, residual,
-            removed, dt, extra):
+            removed, dt, extra, reach):
     """The result from the forms of the output rows (and, in continuous time, of their derivative rows).
 
-    ``extra`` holds the direct terms of a discrete output covariance (``None`` in continuous time).
+    ``extra`` holds the direct terms of a discrete output covariance (``None`` in continuous time);
+    ``reach`` the matrices ``(A, B, C, W, delayed)`` of the whole model (before any split, in the units
+    solved in) by which an output below its zero level is told reached or not (:func:`_noise_reach`).
     """
     n_out = len(names)
     discrete = extra is not None
     # Per output and derivative, as Python numbers: a few of them, so this is the cheap way.
     values, errors = form_total.diagonal().tolist(), form_error.diagonal().tolist()
-    # Zero to working precision (an output the noise does not reach): below the float64 rounding of
-    # the terms it is summed from, which the rounding of the system's own matrices perturbs as much.
+    # Zero to working precision: below the float64 rounding of the terms it is summed from, which the
+    # rounding of the system's own matrices perturbs as much. Such an output is negligible only where
+    # the noise does not reach it (exactly, or to the rounding of the matrices); one it reaches is
+    # unresolved, and refused below unless a direct term (discrete time) resolves its sum.
     zero = [(ZERO_RTOL * n) * m for m in magnitudes.diagonal().tolist()]
     white_list = white.tolist()
-    negligible = [abs(values[i]) <= zero[i] and not white_list[i] for i in range(n_out)]
+    below = [abs(values[i]) <= zero[i] and not white_list[i] for i in range(n_out)]
+    reach_of = [_noise_reach(reach, i) if z else None for i, z in enumerate(below)]
+    negligible = [r is not None and r[0] != "reached" for r in reach_of]
+    exact = [r is not None and r[0] == "exact" for r in reach_of]
     cov = form_total[:n_out, :n_out].copy()
     err = form_error[:n_out, :n_out]
-    if any(negligible):
+    if any(below):
         err = err.copy()
-        for i in (i for i, z in enumerate(negligible) if z):
+        for i in (i for i, z in enumerate(below) if z):
             err[i, i] = max(err[i, i], zero[i])
             cov[i, i] = max(cov[i, i], 0.0)
+        for i in (i for i, z in enumerate(exact) if z):  # y_i ≡ 0: its variance and covariances are exact zeros
+            cov[i, :] = cov[:, i] = 0.0
+            err[i, :] = err[:, i] = 0.0
     if discrete:
         cov += extra
         err = err + np.abs(extra) * 4 * _EPS
@@ -1195,12 +1361,24 @@ def _result(names, n, form_total, form_error, magnitudes, white, white_derivativ
         for i, is_white in enumerate(white_derivative.tolist()):
             v, e, z = max(values[n_out + i], 0.0), errors[n_out + i], zero[n_out + i]
             estimate = 0.0 if is_white or e == 0 else e / max(v, z) if max(v, z) > 0 else math.inf
+            if exact[i]:  # the derivative of an output that is exactly 0
+                v, estimate = 0.0, 0.0
             d_list.append(estimate)
             dvar_list.append(math.inf if is_white else v if estimate <= rtol else math.nan)
         dvar, d_estimate = np.array(dvar_list), np.array(d_list)
 
     err = err + (0.5 * _EPS) * np.abs(cov)  # the value itself is rounded to float64
-    _check_accuracy(names, cov, err, [w or z for w, z in zip(white_list, negligible)], rtol)
+    for i, r in enumerate(reach_of):
+        if r is not None and r[0] == "reached":
+            v, e = float(cov[i, i]), float(err[i, i])
+            estimate = e / v if v > 0 else math.inf
+            if not estimate <= rtol:
+                raise AccuracyError(
+                    f"the variance of output {names[i]!r} is not resolved: the solve gives {v:.3g} [output unit²], "
+                    f"below the rounding {zero[i]:.3g} [output unit²] of the terms it is summed from, yet the noise "
+                    f"reaches it (a Markov parameter C Aᵏ B is {r[1]:.1e} times its rounding); write each stiff "
+                    "coordinate in a state of its own, or rescale the states", output=names[i], estimate=estimate)
+    _check_accuracy(names, cov, err, [w or z for w, z in zip(white_list, below)], rtol)
     if np.count_nonzero(white):
         cov[white, :] = np.nan
         cov[:, white] = np.nan
@@ -1209,6 +1387,60 @@ def _result(names, n, form_total, form_error, magnitudes, white, white_derivativ
         err[:, white] = 0.0
     return CovarianceResult(tuple(names), cov, state, dvar, residual, err, removed, dt,
                             tuple(name for name, z in zip(names, negligible) if z), d_estimate)
+
+
+def _integers(m):
+    """The entries of a float64 matrix as Python integers, all times one power of 2 (exact), as an object array."""
+    flat = np.asarray(m, dtype=float).ravel().tolist()
+    parts = [math.frexp(x) for x in flat]
+    low = min((e for x, (_, e) in zip(flat, parts) if x != 0), default=0)
+    return np.array([int(f * 2**53) << (e - low) if x != 0 else 0 for x, (f, e) in zip(flat, parts)],
+                    dtype=object).reshape(np.shape(m))
+
+
+def _noise_reach(reach, i):
+    r"""Whether the noise reaches output ``i``: ``("exact",)``, ``("rounding",)`` or ``("reached", ratio)``.
+
+    ``"exact"``: every Markov parameter :math:`c_i A^k B_j` (:math:`k < n`, every input :math:`j` that
+    carries noise) is an exact zero, evaluated in integers from the float64 entries (each a dyadic
+    rational, so without rounding): :math:`y_i \equiv 0` (Cayley–Hamilton), with delays too; a block
+    structure gives these zeros. ``"rounding"``: each :math:`\lVert c_i A^k B W^{1/2}\rVert` (each delayed
+    column on its own) is within ``DECOUPLED_ROUNDING`` times its rounding bound :math:`(k+2)\,n\,\epsilon
+    \,|c_i||A|^k|B||W^{1/2}|`, the rule by which a marginal mode is split off as not reaching the outputs:
+    the noise reaches the output only through couplings at the rounding level of the matrices, and its
+    variance, quadratic in them, is of order :math:`\epsilon^2` of the magnitudes, far below the zero level.
+    Otherwise the output is reached, with the largest ratio of a Markov parameter to its bound.
+    """
+    a, b, c, w, delayed = reach
+    n = a.shape[0]
+    live = np.flatnonzero(np.any(w != 0, axis=1))
+    if live.size == 0 or n == 0 or not np.count_nonzero(c[i]):
+        return ("exact",)
+    a_int, b_int = _integers(a), _integers(b[:, live])
+    row = _integers(c[i])
+    for _ in range(n):
+        if any(row.dot(b_int)):
+            break
+        row = row.dot(a_int)
+    else:
+        return ("exact",)
+    if delayed:
+        b_noise = b[:, live] * np.sqrt(np.abs(np.diag(w)[live]))
+    else:
+        b_noise = b @ _psd_sqrt(w)
+    a_abs, b_abs = np.abs(a), np.abs(b_noise)
+    row, row_abs = c[i].astype(float), np.abs(c[i]).astype(float)
+    worst = 0.0
+    for k in range(n):
+        markov = float(np.linalg.norm(row @ b_noise))
+        bound = (k + 2) * n * _EPS * float(np.linalg.norm(row_abs @ b_abs))
+        if markov > 0:
+            worst = max(worst, markov / bound if bound > 0 else math.inf)
+        top = float(np.max(row_abs @ a_abs, initial=0.0))
+        if not top > 0 or not math.isfinite(top):
+            break
+        row, row_abs = (row @ a) / top, (row_abs @ a_abs) / top  # the power divided out: no overflow
+    return ("rounding",) if worst <= DECOUPLED_ROUNDING else ("reached", worst)
 
 
 def _white_noise_paths(b, c, d, w, groups, discrete):
