@@ -49,7 +49,8 @@ from ._errors import AccuracyError, ParameterError, SignalError, StabilityError
 from ._validate import numerical_guard, scenario_argument
 from .covariance import STABILITY_RTOL, covariance, output_index
 from .parameters import check_speed
-from .bogie import Bogie, bogie_delays, bogie_model_matrices, bogie_system, overlap_message, wheelsets_overlap
+from .bogie import (Bogie, bogie_delays, bogie_model_matrices, bogie_system, overlap_message, profile_weights,
+                    relative_to_profiles, wheelsets_overlap)
 from .adhesion import speed_dependent
 from .drive import drive_matrices
 from .mechanics import MATRICES, BlockModel, state_matrices
@@ -245,7 +246,7 @@ class BogieMatrices:
         hertz = scenario.track.contact_stiffness is not None
         vdata = bogie_model_matrices(n, *(values[key] for key in VERTICAL_KEYS),
                                      kh=values["track.contact_stiffness"] if hertz else None)
-        av, bv, cv, dv, _ = state_matrices(vdata)
+        av, bv, cv, dv, self.vert_states = state_matrices(vdata)
         self.vert_inputs, self.vert_outputs = list(vdata["inputs"]), list(vdata["outputs"])
         if drive is None:
             if speed_dependent(scenario.adhesion):
@@ -286,6 +287,7 @@ class BogieMatrices:
         self.powers = np.array([("u", "du", "ddu").index(label) for label in per], float)
         self.filter_labels = list(filt.output_labels)
         self.filter_c, self.filter_d = np.asarray(filt.C, float), np.asarray(filt.D, float)
+        self.profile = self.filter_c[self.filter_labels.index("u")]  # u = c x_F at every speed (v⁰ c)
         # per parameter set: (K, nv, nv) …
         self.av, self.bv, self.cv, self.dv = av, bv, cv, dv
         self.ad, self.bd, self.cd, self.dd = ad, bd, cd, dd
@@ -371,7 +373,23 @@ class BogieMatrices:
             else:
                 raise SignalError(f"the bogie has no output {name!r}; outputs are T_i, M_i and the other "
                                   f"drive outputs per wheelset, {', '.join(self.vert_outputs[n_w:])}")
+        a, b, c = relative_blocks(a, b, c, self.vert_states, n_w, self.spacing[k], vs, fs, self.profile)
         return a, b, c, d
+
+
+def relative_blocks(a, b, c, states, wheelsets, spacing, vertical, filters, profile):
+    """``(a, b, c)`` of block-ordered bogie systems (:class:`BogieMatrices`, and the sensitivities'
+    builder) with the vertical model's displacements measured from their profiles
+    (:func:`railstoch.bogie.relative_to_profiles`, the transform of :func:`~railstoch.bogie_system`).
+
+    ``states`` are the vertical model's state names, in the slice ``vertical`` of the states;
+    ``filters`` the slices of the N filter copies; ``spacing`` (K,) [m] each case's wheelset
+    spacing and ``profile`` (nf,) or (K, nf) the filter's row of ``u``.
+    """
+    weights = profile_weights(states, wheelsets, spacing)
+    moved = [r for r in range(len(states)) if np.any(weights[..., r, :])]
+    return relative_to_profiles(a, b, c, [vertical.start + r for r in moved],
+                                [range(f.start, f.stop) for f in filters], profile, weights[..., moved, :])
 
 
 def _state_scaling(a):

@@ -589,6 +589,138 @@ def _suffixed(block, suffix, name):
                  name=name)
 
 
+#: The displacement coordinates of the vertical bogie model measured from the profile, and the
+#: combination of the wheelsets' profiles each is measured from (:func:`profile_weights`).
+PROFILE_LABELS = {"z_b": "u_mean", "z_f": "u_mean", "phi": "u_pitch"}
+
+
+def profile_weights(states, wheelsets, spacing):
+    r"""The profile combination each displacement of the bogie is measured from, :math:`W` [-, 1/m].
+
+    Quasi-statically (the profile's wavelengths long against the bogie) every wheelset follows
+    its own profile, :math:`z_{k,i} \approx u_i`, and the frame and the body share sit on the
+    primary springs where they balance: :math:`z_f + l_i\varphi` the least-squares fit of the
+    :math:`u_i` over the lever arms (equal primary springs),
+
+    .. math:: z_b \approx z_f \approx \bar u = \frac1N\sum_i u_i, \qquad
+              \varphi \approx \psi = \frac{\sum_i l_i u_i}{\sum_i l_i^2}
+
+    (:math:`\sum_i l_i = 0`; with two wheelsets :math:`\psi = (u_1 - u_2)/a`, the chord's
+    slope, and the fit is exact). Row ``r`` of the result holds the weights of :math:`u_1 \dots
+    u_N` in the profile of ``states[r]``: :math:`e_i` for ``z_k_i``, :math:`1/N` for ``z_f``
+    and ``z_b``, :math:`l_i/\sum_j l_j^2` for ``phi``, zero for every other state (the track
+    masses' ``z_p_i`` are deflections of the track from its rest, the velocities stay
+    absolute).
+
+    Parameters
+    ----------
+    states : sequence of str
+        State names of the vertical bogie model (:func:`bogie_model_matrices`' coordinates and
+        velocities, in :func:`~railstoch.mechanics.state_matrices`' order).
+    wheelsets : int
+        :math:`N` [-].
+    spacing : float or ndarray
+        :math:`a` [m], a scalar or an array of cases (K,), real or complex.
+
+    Returns
+    -------
+    ndarray
+        Shape ``(*spacing.shape, len(states), N)``.
+
+    Examples
+    --------
+    >>> profile_weights(["z_f", "phi", "z_k_1", "z_k_2", "dz_f"], 2, 2.0).tolist()
+    [[0.5, 0.5], [0.5, -0.5], [1.0, 0.0], [0.0, 1.0], [0.0, 0.0]]
+    """
+    n = int(wheelsets)
+    spacing = np.asarray(spacing)
+    weights = np.zeros((*spacing.shape, len(states), n), dtype=np.result_type(float, spacing))
+    centred = np.array([(n - 1) / 2 - i for i in range(n)])  # l_i / a
+    for r, name in enumerate(states):
+        if name in ("z_b", "z_f"):
+            weights[..., r, :] = 1.0 / n
+        elif name == "phi":
+            weights[..., r, :] = centred / (centred @ centred) / spacing[..., None]
+        elif name.startswith("z_k_"):
+            weights[..., r, int(name[4:]) - 1] = 1.0
+    return weights
+
+
+def relative_to_profiles(a, b, c, rows, filters, profile, weights):
+    r"""``(T A T⁻¹, T B, C T⁻¹)``: the bogie's displacements measured from their profiles.
+
+    At long wavelengths the body share, the frame and the wheelsets ride on the profile
+    while the forces depend on the small differences (suspension deflections, the contact
+    compression :math:`k_H(z_{p,i} + u_i - z_{k,i})`); in absolute coordinates the covariance
+    of such a difference is the difference of nearly equal covariances, and at walking pace
+    all its digits are lost. The similarity transform :math:`\tilde x_r = x_r - \sum_i
+    W_{ri} u_i` (:func:`profile_weights`; :math:`u_i = c\,x_{F,i}` the profile of wheelset
+    :math:`i`, a strictly proper output of its copy of the track filter, a combination of
+    that copy's states only) is :math:`T = I - E`, with :math:`E` nonzero only in the rows
+    of the vehicle's displacements and the columns of the filters' states, so that
+    :math:`E^2 = 0` and :math:`T^{-1} = I + E` exactly. It changes no transfer function and
+    no output, and makes every force an exact combination of small states.
+
+    Parameters
+    ----------
+    a, b, c : ndarray
+        The system's matrices, with any leading case axes ((..., n, n), (..., n, m),
+        (..., r, n)), real or complex.
+    rows : sequence of int
+        The states measured from the profile (rows of ``weights``).
+    filters : sequence of sequence of int
+        The states of each wheelset's filter copy, in the order of the columns of ``profile``.
+    profile : ndarray
+        :math:`c`, the filter's row of ``u``, (..., nf).
+    weights : ndarray
+        :math:`W`, (..., len(rows), N).
+
+    Returns
+    -------
+    tuple of ndarray
+        The transformed ``a``, ``b``, ``c`` (new arrays; ``d`` is unchanged).
+
+    Examples
+    --------
+    A mass on a spring riding on a first-order profile: its displacement from the profile.
+
+    >>> import numpy as np
+    >>> a = np.array([[-1.0, 0.0, 0.0], [0.0, 0.0, 1.0], [4.0, -4.0, -0.4]])
+    >>> b, c = np.array([[1.0], [0.0], [0.0]]), np.array([[0.0, 1.0, 0.0]])
+    >>> at, bt, ct = relative_to_profiles(a, b, c, [1], [[0]], np.array([1.0]), np.array([[1.0]]))
+    >>> at.tolist(), ct.tolist()
+    ([[-1.0, 0.0, 0.0], [1.0, 0.0, 1.0], [0.0, -4.0, -0.4]], [[1.0, 1.0, 0.0]])
+    """
+    rows = np.asarray(rows, dtype=np.intp)
+    columns = np.concatenate([np.asarray(f, dtype=np.intp) for f in filters])
+    profile = np.asarray(profile)
+    # E[rows, filter i] = W[:, i] c
+    e = (weights[..., :, :, None] * profile[..., None, None, :]).reshape(*weights.shape[:-1], columns.size)
+    dtype = np.result_type(a, b, c, e)
+    a, b, c = (np.array(x, dtype=dtype) for x in (a, b, c))
+    a[..., rows, :] -= e @ a[..., columns, :]          # T A
+    a[..., :, columns] += a[..., :, rows] @ e          # (T A)(I + E)
+    b[..., rows, :] -= e @ b[..., columns, :]
+    c[..., :, columns] += c[..., :, rows] @ e
+    return a, b, c
+
+
+def relative_label(state, wheelsets):
+    """The name of a state of the vertical bogie model measured from its profile (``z_k_2`` →
+    ``z_k_2-u_2``, ``z_f`` → ``z_f-u_mean``, ``phi`` → ``phi-u_pitch``), or ``state``.
+
+    Examples
+    --------
+    >>> [relative_label(s, 2) for s in ("z_b", "phi", "z_k_2", "z_p_2", "dz_k_2")]
+    ['z_b-u_mean', 'phi-u_pitch', 'z_k_2-u_2', 'z_p_2', 'dz_k_2']
+    """
+    if state.startswith("z_k_"):
+        return f"{state}-u_{state[4:]}"
+    if state == "phi" and wheelsets < 2:
+        return state
+    return f"{state}-{PROFILE_LABELS[state]}" if state in PROFILE_LABELS else state
+
+
 def bogie_system(scenario, bogie: Bogie, speed, *, drive=None, outputs=None):
     r"""The complete bogie model at one speed: N track filters, the bogie, N drives.
 
@@ -650,5 +782,20 @@ def bogie_system(scenario, bogie: Bogie, speed, *, drive=None, outputs=None):
         outputs = [f"{s}_{i + 1}" for s in ("T", "M") for i in range(n)]
         outputs += [f"F_k_{i + 1}" for i in range(n) if "F_k" in base_drive.output_labels]
         outputs += ["z_f", "phi"] if n >= 2 else ["z_f"]
-    return connect_blocks(blocks, outputs=list(outputs), noise_inputs=[f"w_{i + 1}" for i in range(n)],
-                          name="bogie")
+    system = connect_blocks(blocks, outputs=list(outputs), noise_inputs=[f"w_{i + 1}" for i in range(n)],
+                            name="bogie")
+    # The displacements measured from the profiles they ride on (relative_to_profiles).
+    labels = list(system.state_labels)
+    states = [label.removeprefix("bogie_") for label in vertical.state_labels]
+    weights = profile_weights(states, n, bogie.wheelset_spacing)
+    moved = [r for r in range(len(states)) if np.any(weights[r])]
+    rows = [labels.index(f"bogie_{states[r]}") for r in moved]
+    filters = [[k for k, label in enumerate(labels) if label.startswith((f"track_{i + 1}_", f"track_{i + 1}$"))]
+               for i in range(n)]
+    profile = np.asarray(track.C, dtype=float)[track.output_labels.index("u")]
+    a, b, c = relative_to_profiles(np.asarray(system.A, dtype=float), np.asarray(system.B, dtype=float),
+                                   np.asarray(system.C, dtype=float), rows, filters, profile, weights[moved])
+    for r in moved:
+        labels[labels.index(f"bogie_{states[r]}")] = f"bogie_{relative_label(states[r], n)}"
+    return ct.ss(a, b, c, system.D, inputs=system.input_labels, outputs=system.output_labels, states=labels,
+                 name=system.name)

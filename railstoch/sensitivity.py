@@ -1427,7 +1427,7 @@ def _bogie_build(scenario, bogie, p, n_cases, outputs, drive=None):
     hertz = scenario.track.contact_stiffness is not None
     vdata = bogie_model_matrices(n_w, *(columns[key] for key in _BOGIE_VERTICAL_KEYS),
                                  kh=columns["track.contact_stiffness"] if hertz else None)
-    av, bv, cv, dv, _ = state_matrices(vdata)
+    av, bv, cv, dv, vstates = state_matrices(vdata)
     if drive is not None:
         # A user's drive for every wheelset (complex step where its function is analytic, else
         # central differences carried as the imaginary part: UserBlock.matrices), per case.
@@ -1506,6 +1506,9 @@ def _bogie_build(scenario, bogie, p, n_cases, outputs, drive=None):
         else:
             raise SignalError(f"the bogie has no output {name!r}; outputs are T_i, M_i and the other drive "
                               f"outputs per wheelset, u_i, du_i, {', '.join(v_out[n_w:])}")
+    # The displacements measured from their profiles, as in bogie_system.
+    a, b, c = _batched_bogie.relative_blocks(a, b, c, vstates, n_w, columns["bogie.wheelset_spacing"], vs, fs,
+                                             ct[:, track_out.index("u")])
     return a, b, c, d
 
 

@@ -26,7 +26,38 @@ def bogie(n, **changes):
 
 # -- the independent frequency-domain route ------------------------------------------------------
 def independent_responses(sc, bo, omega):
-    """T̃_i/u_j and M̃_i/u_j at iω for every pair of wheelsets: shape (n_ω, N, N) each.
+    """T̃_i/u_j and M̃_i/u_j at iω for every pair of wheelsets: shape (n_ω, N, N) each
+    (the equations of :func:`newton_equations`, solved by :func:`relative_solution`)."""
+    _, index, per_newton, solution = relative_solution(sc, bo, omega)
+    force = solution[:, index["T"], :]  # (ω, wheelset i, excited j)
+    return force, per_newton[:, None, None] * force
+
+
+def relative_solution(sc, bo, omega):
+    """``(ride, index, M̃/T̃, X̃)``: the unknowns of :func:`newton_equations` as X = X̃ + ride·U.
+
+    ``ride`` (unknowns, N) is the quasi-static ride on the profile, written out here: each
+    wheelset on its own profile, the frame and the body on the mean of the profiles, the pitch on
+    their least-squares slope over the lever arms (Σ l_i = 0). Solving lhs X̃ = rhs − lhs·ride
+    cancels the contact stiffness exactly (k_H·1 − k_H·1) instead of leaving the small wheel
+    force to an LU solve among displacements 1e5 times larger (at 1 m/s, ~1e-9 of σ²).
+    """
+    lhs, rhs, index, per_newton = newton_equations(sc, bo, omega)
+    n = bo.wheelsets
+    arms = np.array(bo.lever_arms())
+    ride = np.zeros((lhs.shape[1], n))
+    ride[index["z_b"]] = ride[index["z_f"]] = 1.0 / n
+    if n >= 2:
+        ride[index["phi"]] = arms / (arms @ arms)
+    for i in range(n):
+        ride[index["z_k"][i], i] = 1.0  # (z_p, the track's deflection from its rest, rides on nothing)
+    return ride, index, per_newton, np.linalg.solve(lhs, rhs - lhs @ ride)
+
+
+def newton_equations(sc, bo, omega):
+    """The equations lhs X = rhs U of the bogie at iω, one column of rhs per excited wheelset j
+    (U_j = 1), the indices of the unknowns ({"z_b", "z_f", "phi": int, "z_k", "z_p", "T": lists})
+    and the drive's M̃/T̃ (n_ω,).
 
     Unknowns per frequency: Z_b, Z_f, Φ, and per wheelset Z_k, Z_p, T̃; one column per excited
     wheelset j (U_j = 1). Equations, Newton per body (displacements up, pitch nose-up):
@@ -89,8 +120,6 @@ def independent_responses(sc, bo, omega):
             lhs[:, tt[i], tt[i]] = 1                                   # T̃ − k_H(Z_p − Z_k) = k_H U
             lhs[:, tt[i], zp[i]], lhs[:, tt[i], zk[i]] = -kh, kh
             rhs[:, tt[i], i] = kh
-    sol = np.linalg.solve(lhs, rhs)
-    force = sol[:, tt, :]  # (ω, wheelset i, excited j)
     shaft = d.shaft_stiffness + d.shaft_damping * s
     creep = a.static_wheel_load * a.creep_slope * v.wheel_radius**2
     drive = np.zeros((s.size, 2, 2), complex)
@@ -102,7 +131,7 @@ def independent_responses(sc, bo, omega):
     unit[:, 1, 0] = -a.adhesion_coefficient * v.wheel_radius
     angles = np.linalg.solve(drive, unit)[:, :, 0]
     per_newton = d.shaft_stiffness * (angles[:, 0] - angles[:, 1])  # M̃/T̃
-    return force, per_newton[:, None, None] * force
+    return lhs, rhs, dict(z_b=zb, z_f=zf, phi=ph, z_k=zk, z_p=zp, T=tt), per_newton
 
 
 def filon_panels(poles, top_factor=1e4, per_decade=12):
