@@ -625,6 +625,14 @@ def case_covariances(mats, speeds, outputs, case_model, *, sets=None, guard_rtol
     scale = np.ones((mats.sets, a.shape[1]))
     for k in np.flatnonzero(present):
         scale[k] = _state_scaling(a[first[k]])
+    # Every copy of the filter and of the drive scaled as the first: block_eigenvectors decomposes
+    # the first copy's block for all of them. (The copies' balancing can differ: the frame's
+    # displacements are measured from a combination of the profiles that weighs them differently,
+    # the middle wheelset of three not at all in the pitch.)
+    fs, _, ds = mats._slices()
+    for copies in (fs, ds):
+        for block in copies[1:]:
+            scale[:, block] = scale[:, copies[0]]
     scale = scale[sets]
     a = a / scale[:, :, None] * scale[:, None, :]
     b = b / scale[:, :, None]
