@@ -49,6 +49,12 @@ by the input ``w_i``; the inputs carry one and the same white noise, ``w_i`` del
 :math:`x_i/v` (:func:`bogie_delays`), which :func:`~railstoch.covariance` takes exactly.
 Signal names carry the wheelset number: ``u_1``, ``T_1``, ``M_1``, ``F_k_1``, …; the
 frame gives ``z_f``, ``phi``, ``dz_f``, ``dphi`` and the body ``z_b``.
+
+:func:`bogie_system` measures the displacements from the profiles they ride on
+(:func:`relative_to_profiles`): its states ``bogie_z_k_i-u_i`` (wheelset :math:`i` from its
+own profile), ``bogie_z_f-u_mean`` and ``bogie_z_b-u_mean`` (from the mean of the profiles),
+``bogie_phi-u_pitch`` (from their least-squares slope over the lever arms); the track masses'
+``bogie_z_p_i`` and the velocities are as above. No transfer function changes.
 """
 
 from __future__ import annotations
@@ -745,7 +751,9 @@ def bogie_system(scenario, bogie: Bogie, speed, *, drive=None, outputs=None):
     control.StateSpace
         Inputs ``w_1 … w_N``, which carry one white-noise source delayed by
         :func:`bogie_delays`: pass ``delays=bogie_delays(bogie, speed)`` to
-        :func:`~railstoch.covariance`.
+        :func:`~railstoch.covariance`. The displacements are measured from the profiles
+        they ride on (states ``bogie_z_k_i-u_i``, ``bogie_z_f-u_mean``, ``bogie_z_b-u_mean``,
+        ``bogie_phi-u_pitch``; :func:`relative_to_profiles`), exact down to walking pace.
 
     Examples
     --------
