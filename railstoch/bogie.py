@@ -652,7 +652,7 @@ def profile_weights(states, wheelsets, spacing):
     return weights
 
 
-def relative_to_profiles(a, b, c, rows, filters, profile, weights):
+def relative_to_profiles(a, b, c, rows, filters, profile, weights, *, copy=True):
     r"""``(T A T⁻¹, T B, C T⁻¹)``: the bogie's displacements measured from their profiles.
 
     At long wavelengths the body share, the frame and the wheelsets ride on the profile
@@ -680,11 +680,14 @@ def relative_to_profiles(a, b, c, rows, filters, profile, weights):
         :math:`c`, the filter's row of ``u``, (..., nf).
     weights : ndarray
         :math:`W`, (..., len(rows), N).
+    copy : bool
+        ``False``: transform ``a``, ``b``, ``c`` in place where their dtype allows (a builder's
+        own arrays).
 
     Returns
     -------
     tuple of ndarray
-        The transformed ``a``, ``b``, ``c`` (new arrays; ``d`` is unchanged).
+        The transformed ``a``, ``b``, ``c`` (``d`` is unchanged).
 
     Examples
     --------
@@ -702,13 +705,21 @@ def relative_to_profiles(a, b, c, rows, filters, profile, weights):
     profile = np.asarray(profile)
     # E[rows, filter i] = W[:, i] c
     e = (weights[..., :, :, None] * profile[..., None, None, :]).reshape(*weights.shape[:-1], columns.size)
+    rows, columns = _contiguous(rows), _contiguous(columns)  # slices where they can be: views, not copies
     dtype = np.result_type(a, b, c, e)
-    a, b, c = (np.array(x, dtype=dtype) for x in (a, b, c))
+    a, b, c = (np.array(x, dtype=dtype) if copy else np.asarray(x, dtype=dtype) for x in (a, b, c))
     a[..., rows, :] -= e @ a[..., columns, :]          # T A
     a[..., :, columns] += a[..., :, rows] @ e          # (T A)(I + E)
     b[..., rows, :] -= e @ b[..., columns, :]
     c[..., :, columns] += c[..., :, rows] @ e
     return a, b, c
+
+
+def _contiguous(index):
+    """``index`` (increasing integers) as a slice where it is a contiguous range."""
+    if index.size and np.array_equal(index, np.arange(index[0], index[0] + index.size)):
+        return slice(int(index[0]), int(index[0]) + index.size)
+    return index
 
 
 def relative_label(state, wheelsets):
