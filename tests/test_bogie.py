@@ -141,7 +141,10 @@ def filon_panels(poles, top_factor=1e4, per_decade=12):
     edges = [np.array([0.0]), np.geomspace(low, high, int(per_decade * np.log10(high / low)) + 1)]
     for p in poles:
         width = max(abs(p.real), 1e-9 * abs(p))
-        centre = abs(p.imag) if abs(p.imag) > 0 else abs(p)
+        # (a real pole repeated in the N filter copies may come out of eig split by ±1e-14j: real,
+        # not a resonance at 1e-14 rad/s, whose panels would put nodes where the drive's free
+        # rotation makes the response a 0/0)
+        centre = abs(p.imag) if abs(p.imag) > 1e-9 * abs(p) else abs(p)
         edges.append(centre + width * np.linspace(-6, 6, 25))
     edges = np.unique(np.concatenate(edges))
     return edges[edges >= 0]
