@@ -386,9 +386,8 @@ def relative_blocks(a, b, c, states, wheelsets, spacing, vertical, filters, prof
     ``filters`` the slices of the N filter copies; ``spacing`` (K,) [m] each case's wheelset
     spacing and ``profile`` (nf,) or (K, nf) the filter's row of ``u``.
     """
-    spacing = np.asarray(spacing)
-    if spacing.size and np.all(spacing == spacing.flat[0]):
-        spacing = spacing.flat[0]  # one spacing for every case: one E, broadcast
+    # (E per case even where the spacings are equal: each case's matrices the same, bit for bit,
+    # whatever cases it is built with)
     weights = profile_weights(states, wheelsets, spacing)
     moved = [r for r in range(len(states)) if np.any(weights[..., r, :])]
     return relative_to_profiles(a, b, c, [vertical.start + r for r in moved],
