@@ -695,15 +695,18 @@ def test_output_psd_of_a_stiff_secondary_stage_against_60_digits(secondary_stiff
 
 
 def test_output_psd_that_float64_cannot_resolve_is_refused_not_returned():
-    # A secondary stiffness of 1e100 [N/m]: the plain LU solve gave 85.3 at 1 rad/s where the exact
-    # response of these very matrices gives 8.54e4 (the rigid limit, as at 1e30); refinement in
-    # extended precision does not contract the residual (cond(iωI − A) ~ 1e48 after balancing).
+    # A secondary stiffness of 1e100 [N/m]: the plain LU solve gives 80.4 at 1 rad/s where the exact
+    # response of these very matrices gives 6.95e159 (with the displacements measured from the
+    # profiles, the float64 transform of entries of 1e100 leaves residues no longer cancelled: these
+    # matrices are not the rigid limit, 8.54e4, that the absolute ones gave); refinement in extended
+    # precision does not contract the residual (cond(iωI − A) ~ 1e48 after balancing).
     system, delays = _stiff_secondary_bogie(1e100)
     with pytest.raises(rs.AccuracyError, match=r"^the frequency response of output 'M_1' of bogie at ω = 1 \[rad/s\] "
                                                r"cannot be computed to 1e-08 .*a unit mistake\?\)$") as info:
         rs.output_psd(system, "M_1", [1.0, 10.0], sides="one", per="rad", delays=delays)
     assert info.value.output == "M_1"
-    assert _psd_by_mpmath(system, "M_1", 1.0, delays, 250) == pytest.approx(8.5434e4, rel=1e-4)  # the reference
+    # The reference: 250 digits, the same to 400 (the value the plain solve misses by 157 decades).
+    assert _psd_by_mpmath(system, "M_1", 1.0, delays, 250) == pytest.approx(6.9548e159, rel=1e-4)
 
 
 # -- the split's own rounding, and outputs below the rounding of their terms ---------------------
