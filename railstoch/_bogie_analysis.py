@@ -15,8 +15,8 @@ import numpy as np
 from ._batched_bogie import bogie_covariances
 from ._errors import AccuracyError, SignalError
 from ._validate import scenario_argument
-from ._warnings import PlausibilityWarning
-from .analysis import SpeedResult
+from ._warnings import PlausibilityWarning, UnloadingWarning
+from .analysis import SpeedResult, unloading_message
 from .covariance import upcrossing_rate
 from .loads import UNLOADING_SIGMAS, dynamic_factor, exceedance_probability, level
 from .parameters import check_speed, scenario_plausibility
@@ -139,4 +139,9 @@ def analyze_bogie(scenario, speeds=None, *, k=3.0):
             ))
         worst = int(np.argmax([r.sigma_M for r in rows]))
         out.append(BogieSpeedResult(rows[worst], tuple(rows), bogie.positions(), worst + 1))
+    # Per speed the wheelset nearest to unloading (largest 3σ_T/T0) speaks for the warning, as
+    # analyze() warns for its one wheelset (and the command line for the bogie).
+    message = unloading_message(scenario, [max(r.wheelsets, key=lambda w: w.unloading_ratio) for r in out])
+    if message:
+        warnings.warn(message, UnloadingWarning, stacklevel=2)
     return out

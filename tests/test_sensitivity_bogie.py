@@ -400,3 +400,13 @@ def test_a_bogie_variance_that_is_not_positive_is_an_accuracy_error(monkeypatch)
     bo = rs.Bogie(2, 2.6, 3000.0, 2500.0, 1.2e6, 3.0e4)
     with pytest.raises(rs.AccuracyError, match=r"output 'M_1' of the bogie at 30 \[m/s\] comes out -"):
         rs.sensitivity(rs.default_scenario(), [30.0], bogie=bo)
+
+
+def test_analyze_bogie_warns_of_unloading_as_analyze_does():
+    # The API as the command line: the wheelset nearest to unloading at each speed speaks for it.
+    sc = rs.default_scenario()
+    sc = sc.replace(track=dataclasses.replace(sc.track, contact_stiffness=2.8e9),
+                    bogie=rs.Bogie(2, 2.6, 3000.0, 2500.0, 1.2e6, 3.0e4))
+    with pytest.warns(rs.UnloadingWarning, match=r"at 100 \[m/s\]: the wheel unloads"):
+        rows = rs.analyze_bogie(sc, [30.0, 100.0])
+    assert max(w.unloading_ratio for w in rows[1].wheelsets) > 1 > max(w.unloading_ratio for w in rows[0].wheelsets)
