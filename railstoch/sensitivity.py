@@ -790,7 +790,7 @@ def _one_speed(scenario, spec, names, base, v, hertz, outputs, extra=()):
     dvar[:, t_rows] = g_track @ dtrack.T
     dvar[:, V_idx] = g_vehicle @ dV.T
     sd = np.sqrt(var)
-    sd_extra = np.sqrt((c_extra @ P * c_extra).sum(axis=1)) if extra else None
+    sd_extra = np.sqrt((c_extra @ P * c_extra).sum(axis=1)) if extra else None  # (one row: T)
     return sd, dvar / sd[:, None], sd_extra  # ∂σ = ∂σ²/(2σ), ∂σ² = 2 (…)
 
 # -- the solves --------------------------------------------------------------------------------------
@@ -1164,7 +1164,6 @@ def sensitivity(scenario, speeds=None, outputs=None, *, k=3.0, bogie=None, verti
     # With a contact stiffness the wheel force T has a finite σ_T, from the same P: the check of
     # wheel unloading (3σ_T ≥ T0), as analyze() makes it.
     extra = ("T",) if hertz and "T" not in outputs else ()
-    sigma.update({y: np.zeros(S) for y in extra})
     # One speed of the built-in model: the nominal connection and its adjoint (None where it does
     # not apply: then the chunks; a law's drive or a user's block comes as ``parts``, through them).
     one = (_one_speed(scenario, spec, names, base, float(speeds[0]), hertz, outputs, extra)
@@ -1172,19 +1171,18 @@ def sensitivity(scenario, speeds=None, outputs=None, *, k=3.0, bogie=None, verti
     if one is not None:
         for i, y in enumerate(outputs):
             sigma[y][0], d_sigma[y][0] = one[0][i], one[1][i]
-        for i, y in enumerate(extra):
-            sigma[y][0] = one[2][i]
+        sigma_t = one[2] if extra else sigma.get("T")
     else:
+        sigma.update({y: np.zeros(S) for y in extra})
         for start in range(0, S, CHUNK):
             v = speeds[start:start + CHUNK]
             _chunk(scenario, spec, names, base, v, hertz, outputs, sigma, d_sigma, start, parts, extra)
-    sigma_t = sigma.pop("T") if extra else sigma.get("T")
-    ratio = UNLOADING_SIGMAS * sigma_t / scenario.adhesion.static_wheel_load if hertz else None
+        sigma_t = sigma.pop("T") if extra else sigma.get("T")
+    ratio = sigma_t * (UNLOADING_SIGMAS / scenario.adhesion.static_wheel_load) if hertz else None
     result = _result(scenario, speeds, names, units, base, outputs, sigma, d_sigma, k, prepared.mean_shaft_torque,
                      ratio)
-    message = _unloading_message(scenario, result)
-    if message:
-        warnings.warn(message, UnloadingWarning, stacklevel=3)
+    if ratio is not None and (ratio[0] >= 1.0 if S == 1 else ratio.max() >= 1.0):
+        warnings.warn(_unloading_message(scenario, result), UnloadingWarning, stacklevel=3)
     return result if parts is None else dataclasses.replace(result, derivatives=parts.derivatives())
 
 
