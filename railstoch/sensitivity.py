@@ -1393,17 +1393,17 @@ def _chunk(scenario, spec, names, base, v, hertz, outputs, sigma, d_sigma, start
 #: backward-stable Schur route itself achieves.
 BATCH_RESIDUAL = 1e-15
 
-#: Largest condition ‖V‖_F ‖V⁻¹‖_F of the eigenvectors accepted by the batched solve [-]. The
-#: diagonal solve in the eigenbasis is exact up to a relative error of about κ²ε, and each of
-#: the two refinement steps multiplies the error by that factor (the residual is exact, the
-#: correction carries the same κ²ε), so the three solves leave (κ²ε)³: at κ = 1e5, 8e-18 — far
-#: inside the 1e-13 at which the two routes are held to agree — and at κ = 1e7 already 8e-6. A
-#: normwise residual does not see that error where it sits in the directions that carry a small
-#: output's variance (a spectrum with a repeated corner: κ ≈ 1e10 and more, its nearly equal
-#: poles nearly defective; σ of the creep force 1.5 % off with a residual of 1e-16). The
-#: built-in vehicle stays at 5e2 (rigid contact) to 2e4 (Hertz, a custom spectrum with a zero)
-#: under the German spectra; the TB/T 3352 fit reaches 1e11–1e15 and takes the Schur route.
-BATCH_EIGENVECTOR_CONDITION = 1e5
+#: Largest condition κ = ‖V‖_F ‖V⁻¹‖_F of the eigenvectors accepted by the batched solve [-]. The
+#: diagonal solve in the eigenbasis loses accuracy with κ, and a normwise residual does not see an
+#: error that sits in the directions carrying a small output's variance (a spectrum with three
+#: equal corners, κ ≈ 1e9–1e10: σ of the creep force 1.5 % off with a residual of 1e-16). Measured
+#: against the Schur route, the elasticities of the diagonalisation (two refinement steps) agreed
+#: to 1e-12 or better wherever κ ≤ 2e8 (the built-in vehicle 5e2 rigid, 7e3 Hertz, a custom
+#: spectrum 2e4, Polach's law with creep relaxation 1e7–2e8: to 4e-16), and were 1.2e-11 off at
+#: 1.6e9, 4.3e-9 at 7.5e9 (the TB/T 3352 fit under Hertz contact) and 2.4e-5 at 2.4e10 (the three
+#: equal corners): 1e9 keeps every case of the first kind, and the cases above it take the Schur
+#: route (the TB/T fit at nearly every speed, spectra with repeated corners).
+BATCH_EIGENVECTOR_CONDITION = 1e9
 
 #: Largest relative disagreement |tr(Bᵀ L B) − c P cᵀ|/(c P cᵀ) of the two solves' variance of
 #: each output accepted from the batched solve [-]: P and L solve different equations for the
