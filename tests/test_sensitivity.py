@@ -331,7 +331,7 @@ def triple_corner_scenario():
     # the several-speed route used to keep for them was 4.3e-6 off in the elasticities and 5.4e-7
     # in σ_F_k at 30 m/s, and 32 off in e(F_k; speed) at 0.32 m/s (34.5 for 2.1).
     (triple_corner_scenario, (30.0, 120.0), 1e-8),
-    # The TB/T 3352 fit (eigenvector condition 1e11–1e15): as the test above, 1e-11 (observed
+    # The TB/T 3352 fit (eigenvector condition 1.6e9–1e15): as the test above, 1e-11 (observed
     # 1.2e-12; 7.7e-11 by the diagonalisation).
     (lambda: tbt_scenario().replace(track=hertz_scenario().track), tuple(np.linspace(1.0, 60.0, 12)), 1e-11),
 ])
@@ -553,7 +553,7 @@ def test_extreme_speeds_agree_with_the_public_route(make, speed):
         warnings.simplefilter("ignore")
         both = sensitivity(sc, [speed, 30.0])  # the batched route
     assert both.sigma["M"][0] == pytest.approx(sigma, rel=1e-11)
-    # The elasticities of both routes: the TB/T fit's eigenvectors (condition 1e11 and more) send
+    # The elasticities of both routes: the TB/T fit's eigenvectors (condition 1.6e9 and more) send
     # its speeds to the Schur route too, the Hertz cases are diagonalised; 1e-11, as the routes are
     # held to above (observed 2.0e-12 at 0.5 m/s, 2e-13 for TB/T at 0.1 m/s, where its
     # diagonalisation, kept before the eigenvector condition was checked, was 3.0e-10 off).
