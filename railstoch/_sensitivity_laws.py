@@ -482,8 +482,9 @@ class Parts:
         return checked_outputs(("M",) if outputs is None else outputs, names)
 
 
-def checked_outputs(outputs, names):
-    """``outputs`` (a name or a sequence of names) as a tuple of distinct names among ``names``, or a
+def checked_outputs(outputs, names, example="M"):
+    """``outputs`` (a name or a sequence of names) as a tuple of distinct names among ``names``
+    (``None``: any strings, a bogie's names being checked where its system is built), or a
     one-line ParameterError."""
     if isinstance(outputs, str):
         outputs = (outputs,)
@@ -492,9 +493,12 @@ def checked_outputs(outputs, names):
     except TypeError:
         raise ParameterError(f"`outputs` must be a sequence of signal names, got {outputs!r}") from None
     if not outputs:
-        raise ParameterError("`outputs` must name at least one signal, e.g. ('M',) [N m]")
+        raise ParameterError(f"`outputs` must name at least one signal, e.g. ('{example}',) [N m]")
     for y in outputs:
-        if y not in names:
+        if names is None:
+            if not isinstance(y, str):
+                raise ParameterError(f"`outputs` must be signal names, e.g. ('{example}',) [N m], got {y!r}")
+        elif y not in names:
             raise ParameterError(f"unknown output {y!r}; available: {', '.join(names)}")
     if len(set(outputs)) != len(outputs):
         raise ParameterError(f"`outputs` must be distinct, got {list(outputs)}")

@@ -1026,17 +1026,7 @@ def _outputs(outputs):
 def _bogie_outputs(outputs):
     """A bogie's ``outputs`` as a tuple of distinct signal names (``("M_1",)`` by default), or a
     one-line ParameterError; a name the bogie lacks is refused where its system is built."""
-    if outputs is None:
-        return ("M_1",)
-    if isinstance(outputs, str):
-        outputs = (outputs,)
-    try:
-        outputs = tuple(outputs)
-    except TypeError:
-        raise ParameterError(f"`outputs` must be a sequence of signal names, got {outputs!r}") from None
-    if not outputs or not all(isinstance(y, str) for y in outputs):
-        raise ParameterError(f"`outputs` must be one or more signal names, e.g. ('M_1',) [N m], got {list(outputs)!r}")
-    return _sensitivity_laws.checked_outputs(outputs, outputs)  # (distinct)
+    return _sensitivity_laws.checked_outputs(("M_1",) if outputs is None else outputs, None, "M_1")
 
 
 @functools.lru_cache(maxsize=64)

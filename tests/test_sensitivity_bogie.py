@@ -377,8 +377,8 @@ def test_bogie_warns_of_wheel_unloading_with_the_worst_wheel_force(tmp_path):
 
 
 @pytest.mark.parametrize("outputs, match", [(5, "must be a sequence of signal names"),
-                                            ([], "one or more signal names"),
-                                            ([3], "one or more signal names"),
+                                            ([], "must name at least one signal"),
+                                            ([3], "must be signal names"),
                                             (["M_1", "M_1"], "must be distinct")])
 def test_bogie_outputs_are_checked_in_one_line(outputs, match):
     bo = rs.Bogie(2, 2.6, 3000.0, 2500.0, 1.2e6, 3.0e4)
