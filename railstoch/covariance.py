@@ -781,8 +781,11 @@ def _split_error(solver, t11, p, b1, w, groups, rows1, split):
                     powers.append(powers[-1] @ t11)
                 j = sum(powers[int(delta) - 1 - m] @ fl @ powers[m] for m in range(int(delta)))
             else:
-                block = np.block([[t11, fl], [np.zeros((k, k)), t11]])
-                j = _expm_long(block, delta).astype(float)[:k, k:]
+                # The upper right block of exp(Δ [[T, FL], [0, T]]): the Fréchet derivative of the
+                # exponential at TΔ in the direction FL Δ, in float64 (a bound needs its size, not its
+                # last digits; the extended-precision series of the block, whose norm holds FL, took
+                # many squarings: 0.4–2 s per call on a bogie of three or four wheelsets).
+                j = scipy.linalg.expm_frechet(t11 * delta, fl * delta, compute_expm=False, check_finite=False)
             total += np.sum(d_t * np.abs(j.T))
         bound[i] = 2.0 * SPLIT_SAFETY * total
     return bound
