@@ -1801,7 +1801,7 @@ def _bogie_sensitivity(scenario, bogie, speeds, outputs, k, derivatives=_bogie_c
             sigma[y][s] = sd
             d_sigma[y][s] = grad / (2.0 * sd)
     ratio = None
-    if extra:  # 3σ_T/T0 of the most loaded wheelset (the wheel forces from the same X_ij)
+    if wheel_forces:  # 3σ_T/T0 of the most loaded wheelset (outputs, or from the first output's X_ij)
         known = {y: sigma[y] ** 2 for y in outputs if y in wheel_forces}
         worst = np.max([known[y] if y in known else forces[:, extra.index(y)] for y in wheel_forces], axis=0)
         ratio = UNLOADING_SIGMAS * np.sqrt(np.maximum(worst, 0.0)) / scenario.adhesion.static_wheel_load

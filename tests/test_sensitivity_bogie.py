@@ -368,7 +368,7 @@ def test_bogie_warns_of_wheel_unloading_with_the_worst_wheel_force(tmp_path):
     speeds = [30.0, 100.0]
     ref = [max(w.unloading_ratio for w in r.wheelsets) for r in rs.analyze_bogie(sc.replace(bogie=bo), speeds)]
     assert ref[0] < 1 < ref[1]  # (the case: unloading at 100 m/s only)
-    for outputs in (("M_1",), ("M_1", "T_2")):
+    for outputs in (("M_1",), ("M_1", "T_2"), ("T_1", "T_2")):  # (the last: every wheel force an output)
         with pytest.warns(rs.UnloadingWarning, match=r"at 100 \[m/s\]"):
             res = rs.sensitivity(sc, speeds, outputs, bogie=bo)
         np.testing.assert_allclose(res.unloading_ratio, ref, rtol=1e-10)
