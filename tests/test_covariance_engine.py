@@ -799,8 +799,9 @@ def test_the_split_of_a_rotated_stiff_model_carries_its_own_rounding_into_the_es
     except rs.AccuracyError as exc:
         assert exc.output == "y" and "\n" not in str(exc)
         assert "splitting off the marginal mode(s)" in str(exc)  # the reason: the split, not the solve
-        # The bound is at most 80 times the true error in the cases measured (docs/covariance.md), so a
-        # refusal at 1e-8 means a true error above 1e-10: never a refusal of an accurate number.
+        # For these models the bound was measured at most 80 times the true error, so a refusal at 1e-8
+        # means a true error above 1e-10 here (a measured property of these seeds, kept as a check: in
+        # general the bound may overestimate far more, and refuse numbers accurate to 1e-8; docs).
         assert true_error > 1e-10
         return
     assert abs(strict.variance("y") / exact - 1) <= 1e-8
