@@ -258,11 +258,16 @@ def unloading_message(scenario, results):
     >>> unloading_message(default_scenario(), analyze(default_scenario(), [20.0])) is None
     True
     """
-    lifting = [r.speed for r in results if r.wheel_unloads]
-    if not lifting:
+    return unloading_at(scenario, [r.speed for r in results if r.wheel_unloads])
+
+
+def unloading_at(scenario, speeds):
+    """The wheel-unloading warning for the ``speeds`` [m/s] at which 3σ_T reaches T0, or ``None``
+    if there are none (the one text of :func:`unloading_message` and of the sensitivities)."""
+    if not speeds:
         return None
     return (f"3σ_T reaches the static wheelset load T0 = {scenario.adhesion.static_wheel_load:.6g} [N] at "
-            f"{', '.join(f'{v:g}' for v in lifting)} [m/s]: the wheel unloads and the linear "
+            f"{', '.join(f'{v:g}' for v in speeds)} [m/s]: the wheel unloads and the linear "
             "contact model no longer holds there")
 
 

@@ -66,6 +66,7 @@ from ._warnings import PlausibilityWarning, UnloadingWarning
 from .mechanics import state_matrices
 from .bogie import BOGIE_FIELDS, Bogie, bogie_delays, bogie_model_matrices, bogie_system
 from .adhesion import speed_dependent
+from .analysis import unloading_at
 from .covariance import DEFAULT_RTOL
 from .loads import UNLOADING_SIGMAS, level
 from .parameters import SECTIONS, SPEED_META, check_speed, parameter_table, scenario_plausibility, value_message
@@ -1181,12 +1182,7 @@ def _unloading_message(scenario, result):
     :func:`railstoch.analysis.unloading_message` for an analysis)."""
     if result.unloading_ratio is None:
         return None
-    lifting = [float(v) for v, r in zip(result.speeds, result.unloading_ratio) if r >= 1.0]
-    if not lifting:
-        return None
-    return (f"3σ_T reaches the static wheelset load T0 = {scenario.adhesion.static_wheel_load:.6g} [N] at "
-            f"{', '.join(f'{v:g}' for v in lifting)} [m/s]: the wheel unloads and the linear "
-            "contact model no longer holds there")
+    return unloading_at(scenario, [float(v) for v, r in zip(result.speeds, result.unloading_ratio) if r >= 1.0])
 
 
 #: Speed tuples of one to this many plain floats whose check is kept [-] (one-speed loops).
